@@ -5,6 +5,8 @@ pub mod bench;
 pub mod dmf_descent;
 pub mod dmf_exact;
 pub mod dmf_newmark;
+pub mod dmf_surface;
+pub mod droplet;
 pub mod mesh;
 pub mod model;
 pub mod node;

@@ -3,6 +3,7 @@
 //! both drive this type, so a run gives the same numbers either way.
 
 use crate::dmf_descent::DescentOptions;
+use crate::dmf_surface::{DmfSurface, SurfaceParams};
 use crate::mesh::Mesh;
 use crate::solver::{Boundary, History, MembraneParams, MembraneSolver, StepReport};
 use schemas::formula::Formula;
@@ -44,6 +45,32 @@ fn sample(f: &Formula, x: &[f64], t: f64, length: f64, key: &str) -> Result<Vec<
         .collect()
 }
 
+/// The droplet's surface solver from `membrane.surface`: gamma_s = -gamma cos theta per node.
+fn surface_solver(
+    scene: &Scene,
+    params: &MembraneParams,
+    x: &[f64],
+    eta0: &[f64],
+    eta_t0: &[f64],
+) -> Result<DmfSurface, String> {
+    let (m, sf) = (&scene.membrane, &scene.membrane.surface);
+    let gamma_s = |key: &str, src: &str| -> Result<Vec<f64>, String> {
+        let f = Formula::compile(src, MEMBRANE_FORMULA_VARS).map_err(|e| format!("membrane.surface.{key}: {e}"))?;
+        let theta = sample(&f, x, 0.0, m.length, &format!("surface.{key}"))?;
+        Ok(theta.iter().map(|t| -m.gamma * t.to_radians().cos()).collect())
+    };
+    let surface = SurfaceParams {
+        beta: sf.beta,
+        alpha: sf.alpha,
+        eps: sf.eps(m.length, m.elements),
+        gamma_s: gamma_s("contact_angle", &sf.contact_angle)?,
+        gamma_s_wetted: gamma_s("contact_angle_wetted", sf.contact_angle_wetted())?,
+        max_iterations: sf.max_iterations,
+        tolerance: sf.tolerance,
+    };
+    DmfSurface::new(params, surface, eta0, eta_t0).map_err(|e| e.to_string())
+}
+
 impl Membrane {
     pub fn from_scene(scene: &Scene) -> Result<Self, String> {
         let m = &scene.membrane;
@@ -75,7 +102,11 @@ impl Membrane {
             tolerance: m.tolerance,
             max_iterations: m.max_iterations,
         };
-        let solver = crate::build(&m.solver, &params, descent, &eta0, &eta_t0, &load0).map_err(|e| e.to_string())?;
+        let solver: Box<dyn MembraneSolver> = if scene.surface() {
+            Box::new(surface_solver(scene, &params, &x, &eta0, &eta_t0)?)
+        } else {
+            crate::build(&m.solver, &params, descent, &eta0, &eta_t0, &load0).map_err(|e| e.to_string())?
+        };
         let mut me = Self {
             solver,
             force,

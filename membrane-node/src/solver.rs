@@ -69,6 +69,8 @@ pub struct History {
     pub eta: Vec<f64>,
     /// eta^{n-1} at every node.
     pub eta_prev: Vec<f64>,
+    /// Nodes a drop has ever wetted (`dmf-surface`'s wetted floor); empty for the others.
+    pub passed: Vec<bool>,
 }
 
 /// A discrete-Morse-flow membrane solver: each step minimises J_n over the constant-volume set.

@@ -70,6 +70,7 @@ pub fn initial_history(
         step: 0,
         eta: eta0.to_vec(),
         eta_prev,
+        passed: Vec::new(),
     })
 }
 

@@ -210,14 +210,19 @@ fn load(arg: &str, overrides: &[String]) -> Result<(String, Scene), String> {
         };
         return Err(e.to_string());
     }
-    if scene.has_membrane() && m.command.is_empty() && !membrane_node::SOLVER_NAMES.contains(&m.solver.as_str()) {
+    if scene.has_membrane()
+        && m.command.is_empty()
+        && !scene.surface()
+        && !membrane_node::SOLVER_NAMES.contains(&m.solver.as_str())
+    {
         let e = SceneError {
             file: source,
             key: "membrane.solver".into(),
             problem: format!(
-                "unknown membrane solver `{}`; built-in: {}, or name an outside one with membrane.command",
+                "unknown membrane solver `{}`; built-in: {}, {}, or name an outside one with membrane.command",
                 m.solver,
-                membrane_node::SOLVER_NAMES.join(", ")
+                membrane_node::SOLVER_NAMES.join(", "),
+                schemas::scene::SURFACE_SOLVER
             ),
         };
         return Err(e.to_string());

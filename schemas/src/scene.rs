@@ -16,6 +16,13 @@ pub fn membrane_args(x: f64, t: f64, length: f64) -> [f64; 4] {
     [x, t, length, std::f64::consts::PI]
 }
 
+/// `fluid.solver` for the pressure of a liquid at rest, p = p0 + rho g . (x, y), with p0
+/// absorbed by the membrane's multiplier: no fluid process runs.
+pub const HYDROSTATIC: &str = "hydrostatic";
+
+/// `membrane.solver` for a droplet's surface membrane.
+pub const SURFACE_SOLVER: &str = "dmf-surface";
+
 /// The largest membrane a scene may ask for: beyond it the per-step arrays and the shared
 /// memory segments alone pass a gigabyte.
 pub const MAX_ELEMENTS: usize = 10_000_000;
@@ -84,6 +91,64 @@ pub struct MembraneSection {
     /// started with `--run ID --role membrane --scene FILE` appended and must speak the protocol
     /// of `schemas::wire`. Empty (default): the built-in `cosim node membrane`.
     pub command: Vec<String>,
+    /// `dmf-surface`: the droplet's surface model (eq. 35); `gamma` is its tension gamma_g.
+    pub surface: SurfaceSection,
+}
+
+/// The virtual surface membrane of a droplet (`membrane.solver = "dmf-surface"`, physics.md
+/// section 5): eta >= 0 over a floor, with Young's contact angle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SurfaceSection {
+    /// Inertia beta on the wetted set. Default 0: slow motion without oscillation (the paper's
+    /// choice for such motion); beta is not a material constant.
+    pub beta: f64,
+    /// Damping alpha of eta_t: sets how fast the contact line moves (fitted to experiment in
+    /// the paper). Default 1.
+    pub alpha: f64,
+    /// Height over which chi_eps ramps from 0 to 1. Default: four elements (4 L / elements);
+    /// much below that the discrete contact line is pinned between nodes; it must stay well
+    /// below the drop's height.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub eps: Option<f64>,
+    /// Young's contact angle theta in degrees, a formula in x (and L, pi), in (0, 90]:
+    /// gamma_s = -gamma cos theta. Default "90".
+    pub contact_angle: String,
+    /// The contact angle where the drop has wetted the floor (the paper's wetted floor).
+    /// Default: `contact_angle`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub contact_angle_wetted: Option<String>,
+    /// Majorise-minimise iterations per step at most; reaching it is an error. Default 500.
+    pub max_iterations: u32,
+    /// A step's minimisation stops when the relative stationarity residual is below this.
+    /// Default 1e-10.
+    pub tolerance: f64,
+}
+
+impl Default for SurfaceSection {
+    fn default() -> Self {
+        Self {
+            beta: 0.0,
+            alpha: 1.0,
+            eps: None,
+            contact_angle: "90".into(),
+            contact_angle_wetted: None,
+            max_iterations: 500,
+            tolerance: 1e-10,
+        }
+    }
+}
+
+impl SurfaceSection {
+    /// eps, or its default for a mesh of `elements` elements over `length`.
+    pub fn eps(&self, length: f64, elements: usize) -> f64 {
+        self.eps.unwrap_or(4.0 * length / elements as f64)
+    }
+
+    /// The wetted floor's angle formula.
+    pub fn contact_angle_wetted(&self) -> &str {
+        self.contact_angle_wetted.as_deref().unwrap_or(&self.contact_angle)
+    }
 }
 
 impl Default for MembraneSection {
@@ -101,6 +166,7 @@ impl Default for MembraneSection {
             tolerance: 1e-10,
             max_iterations: 100_000,
             command: Vec::new(),
+            surface: SurfaceSection::default(),
         }
     }
 }
@@ -273,9 +339,19 @@ impl Scene {
         self.membrane.solver != "none"
     }
 
-    /// Whether a fluid process takes part.
+    /// Whether a fluid process takes part (`hydrostatic` needs none).
     pub fn has_fluid(&self) -> bool {
-        self.fluid.solver != "none"
+        self.fluid.solver != "none" && !self.hydrostatic()
+    }
+
+    /// Whether the fluid is the pressure of a liquid at rest, computed without a process.
+    pub fn hydrostatic(&self) -> bool {
+        self.fluid.solver == HYDROSTATIC
+    }
+
+    /// Whether the membrane is a droplet's surface (eta >= 0 over a floor).
+    pub fn surface(&self) -> bool {
+        self.membrane.solver == SURFACE_SOLVER
     }
 
     /// Check values the types cannot: signs, ranges, formulas. Solver names are checked by the
@@ -364,6 +440,27 @@ impl Scene {
                 );
             }
         }
+        if self.surface() {
+            self.validate_surface(file)?;
+        }
+        if self.hydrostatic() {
+            if !self.has_membrane() {
+                return err(
+                    "fluid.solver",
+                    "`hydrostatic` is the pressure under a membrane, and the scene has none".into(),
+                );
+            }
+            positive("fluid.rho", self.fluid.rho)?;
+            if !self.fluid.gravity.iter().all(|g| g.is_finite()) {
+                return err("fluid.gravity", format!("must be finite, got {:?}", self.fluid.gravity));
+            }
+            if !self.fluid.valves.is_empty() {
+                return err(
+                    "fluid.valves",
+                    "valves are rigid bodies in a particle fluid; `hydrostatic` has no particles".into(),
+                );
+            }
+        }
         if self.has_fluid() {
             self.fluid.validate(file)?;
             self.fluid.validate_step(file, self.time.dt)?;
@@ -381,6 +478,80 @@ impl Scene {
                 "membrane.solver",
                 "the scene has neither a membrane nor a fluid: nothing to run".into(),
             );
+        }
+        Ok(())
+    }
+
+    /// A droplet's surface: fixed dry ends, eta0 >= 0, angles in (0, 90] degrees.
+    fn validate_surface(&self, file: &str) -> Result<(), SceneError> {
+        let bad = |key: &str, problem: String| SceneError {
+            file: file.into(),
+            key: key.into(),
+            problem,
+        };
+        let (m, sf) = (&self.membrane, &self.membrane.surface);
+        if m.boundary != BoundaryKind::Fixed {
+            return Err(bad(
+                "membrane.boundary",
+                "`dmf-surface` needs \"fixed\": the drop's domain ends on dry floor".into(),
+            ));
+        }
+        for (key, v) in [("membrane.surface.beta", sf.beta), ("membrane.surface.alpha", sf.alpha)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(bad(key, format!("must be a non-negative number, got {v}")));
+            }
+        }
+        if let Some(e) = sf.eps {
+            if !(e.is_finite() && e > 0.0) {
+                return Err(bad(
+                    "membrane.surface.eps",
+                    format!("must be a positive number, got {e}"),
+                ));
+            }
+        }
+        if sf.max_iterations == 0 {
+            return Err(bad("membrane.surface.max_iterations", "must be at least 1".into()));
+        }
+        if !(sf.tolerance.is_finite() && sf.tolerance > 0.0) {
+            return Err(bad(
+                "membrane.surface.tolerance",
+                format!("must be a positive number, got {}", sf.tolerance),
+            ));
+        }
+        let nodes = self.membrane_x();
+        for (key, src) in [
+            ("membrane.surface.contact_angle", sf.contact_angle.as_str()),
+            ("membrane.surface.contact_angle_wetted", sf.contact_angle_wetted()),
+        ] {
+            let f = Formula::compile(src, MEMBRANE_FORMULA_VARS).map_err(|p| bad(key, p))?;
+            for &x in &nodes {
+                let theta = f.eval(&membrane_args(x, 0.0, m.length)).map_err(|p| bad(key, p))?;
+                if !(theta > 0.0 && theta <= 90.0) {
+                    return Err(bad(
+                        key,
+                        format!(
+                            "is {theta} degrees at x = {x}; a drop whose surface is a graph over the floor has an angle \
+                             in (0, 90]"
+                        ),
+                    ));
+                }
+            }
+        }
+        let eta0 = Formula::compile(&m.eta0, MEMBRANE_FORMULA_VARS).map_err(|p| bad("membrane.eta0", p))?;
+        for (i, &x) in nodes.iter().enumerate() {
+            let e = eta0
+                .eval(&membrane_args(x, 0.0, m.length))
+                .map_err(|p| bad("membrane.eta0", p))?;
+            let end = i == 0 || i + 1 == nodes.len();
+            if e < 0.0 || (end && e != 0.0) {
+                return Err(bad(
+                    "membrane.eta0",
+                    format!(
+                        "is {e} at x = {x}; a drop's surface is >= 0 everywhere and 0 (dry floor) at both ends \
+                         (use max(0, ...))"
+                    ),
+                ));
+            }
         }
         Ok(())
     }
