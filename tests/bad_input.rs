@@ -217,3 +217,63 @@ fn a_coupled_scene_that_cannot_fit_the_membrane_is_refused_by_key() {
         &["coupling.acceleration"],
     );
 }
+
+const DROP: &str = r#"
+[time]
+dt = 0.02
+t_end = 0.1
+[membrane]
+solver = "dmf-surface"
+length = 2.0
+elements = 200
+eta0 = "max(0, 0.2*(1 - ((x - 1)/0.4)^2))"
+[fluid]
+solver = "hydrostatic"
+"#;
+
+#[test]
+fn a_droplet_scene_with_impossible_surface_keys_is_refused_by_key() {
+    rejects(
+        "drop-periodic",
+        DROP,
+        &["membrane.boundary=\"periodic\""],
+        &["membrane.boundary", "dry floor"],
+    );
+    rejects(
+        "drop-angle",
+        DROP,
+        &["membrane.surface.contact_angle=\"120\""],
+        &["membrane.surface.contact_angle", "(0, 90]"],
+    );
+    rejects(
+        "drop-wetted-angle",
+        DROP,
+        &["membrane.surface.contact_angle_wetted=\"0\""],
+        &["membrane.surface.contact_angle_wetted", "(0, 90]"],
+    );
+    rejects(
+        "drop-negative",
+        DROP,
+        &["membrane.eta0=\"0.2*(1 - ((x - 1)/0.9)^2)\""],
+        &["membrane.eta0", ">= 0 everywhere"],
+    );
+    rejects(
+        "drop-eps",
+        DROP,
+        &["membrane.surface.eps=-1"],
+        &["membrane.surface.eps", "positive"],
+    );
+    rejects(
+        "drop-alpha",
+        DROP,
+        &["membrane.surface.alpha=-1"],
+        &["membrane.surface.alpha", "non-negative"],
+    );
+    rejects(
+        "hydrostatic-alone",
+        DROP,
+        &["membrane.solver=\"none\""],
+        &["fluid.solver", "hydrostatic"],
+    );
+    rejects("hydrostatic-rho", DROP, &["fluid.rho=0"], &["fluid.rho", "positive"]);
+}

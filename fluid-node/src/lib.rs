@@ -6,6 +6,7 @@ pub mod cells;
 pub mod deflation;
 pub mod diagnostics;
 pub mod geometry;
+pub mod hydrostatic;
 pub mod interface;
 pub mod kernel;
 pub mod mps;

@@ -27,7 +27,9 @@
 //! more slowly, eps brings it down.
 //!
 //! *Not in the paper:* the minimiser, the ramp's shape and the wetted-floor memory
-//! (`passed`: nodes that were ever wet take `gamma_s_wetted`).
+//! (`passed`: the initial footprint, and nodes the drop's bulk has covered since, eta >= eps,
+//! take `gamma_s_wetted`; a node merely in the advancing foot is not yet wetted, so the front
+//! meets dry floor and the rear recedes over wetted floor).
 
 use crate::mesh::Mesh;
 use crate::solver::{Boundary, History, MembraneParams, MembraneSolver, SolverError, StepReport};
@@ -55,6 +57,10 @@ pub struct SurfaceParams {
 
 /// Active-set iterations per convex subproblem at most (they terminate in a handful).
 const MAX_ACTIVE_SET_ITERATIONS: u32 = 500;
+
+/// The same for a Newton model: one whose active set does not settle this fast is
+/// indefinite, and the next model takes over.
+const MAX_NEWTON_ACTIVE_SET_ITERATIONS: u32 = 6;
 
 pub struct DmfSurface {
     mesh: Mesh,
@@ -150,6 +156,7 @@ impl DmfSurface {
             step: 0,
             eta: eta0.to_vec(),
             eta_prev,
+            // The drop has been where it starts: its whole footprint is wetted floor.
             passed: eta0.iter().map(|&e| e > 0.0).collect(),
         };
         Ok(Self {
@@ -182,33 +189,50 @@ struct Subproblem<'a> {
     volume: f64,
 }
 
-/// A subproblem's solution.
-struct Solved {
-    eta: Vec<f64>,
-    iterations: u32,
-}
-
 impl Subproblem<'_> {
     /// Primal-dual active set (Hintermüller, Ito & Kunisch 2002) from the active set `active`
     /// (nodes held at 0): solve on the inactive nodes with the volume multiplier, then free
     /// active nodes whose bound force pulls down and hold inactive ones that went negative.
-    fn solve(&self, b: &[f64], active: &mut [bool]) -> Result<Solved, String> {
+    /// `spent` counts the tridiagonal solves, whether or not it settles.
+    fn solve(&self, b: &[f64], active: &mut [bool], limit: u32, spent: &mut u32) -> Result<Vec<f64>, String> {
         let n = self.d.len();
         let mut eta = vec![0.0; n];
         let mut z = vec![0.0; n];
-        for iteration in 1..=MAX_ACTIVE_SET_ITERATIONS {
-            let diag: Vec<f64> = (0..n)
-                .map(|i| if active[i] { 1.0 } else { self.d[i] - 2.0 * self.off })
-                .collect();
-            let band: Vec<f64> = (0..n.saturating_sub(1))
-                .map(|i| if active[i] || active[i + 1] { 0.0 } else { self.off })
-                .collect();
-            let lu = Thomas::new(&band, &diag, &band).map_err(|e| e.to_string())?;
+        let (mut diag, mut band) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        let mut lu: Option<Thomas> = None;
+        for _ in 0..limit {
+            *spent += 1;
+            // Held nodes are rows of the identity, decoupled from the rest: the solve needs only
+            // the window spanning the free ones (the drop, not the whole floor).
+            let (Some(first), Some(last)) = (active.iter().position(|a| !a), active.iter().rposition(|a| !a)) else {
+                return Err("every node is held on the floor: the drop has no volume left to carry".into());
+            };
+            let window = first..last + 1;
+            diag.clear();
+            diag.extend(
+                window
+                    .clone()
+                    .map(|i| if active[i] { 1.0 } else { self.d[i] - 2.0 * self.off }),
+            );
+            band.clear();
+            band.extend(
+                window
+                    .clone()
+                    .skip(1)
+                    .map(|i| if active[i - 1] || active[i] { 0.0 } else { self.off }),
+            );
+            let lu = match lu.as_mut() {
+                Some(f) => {
+                    f.refactor(&band, &diag, &band).map_err(|e| e.to_string())?;
+                    f
+                }
+                None => lu.insert(Thomas::new(&band, &diag, &band).map_err(|e| e.to_string())?),
+            };
             for i in 0..n {
                 (eta[i], z[i]) = if active[i] { (0.0, 0.0) } else { (b[i], self.w) };
             }
-            lu.solve_in_place(&mut eta);
-            lu.solve_in_place(&mut z);
+            lu.solve_in_place(&mut eta[window.clone()]);
+            lu.solve_in_place(&mut z[window]);
             let wz: f64 = self.w * z.iter().sum::<f64>();
             if wz <= 0.0 {
                 return Err("every node is held on the floor: the drop has no volume left to carry".into());
@@ -231,15 +255,10 @@ impl Subproblem<'_> {
                 active[i] = now;
             }
             if !changed {
-                return Ok(Solved {
-                    eta,
-                    iterations: iteration,
-                });
+                return Ok(eta);
             }
         }
-        Err(format!(
-            "the active-set iteration did not settle in {MAX_ACTIVE_SET_ITERATIONS} iterations"
-        ))
+        Err(format!("the active-set iteration did not settle in {limit} iterations"))
     }
 }
 
@@ -342,23 +361,28 @@ impl StepFunctional {
                     volume: self.volume,
                 };
                 let mut trial_active = active.clone();
-                let s = match sub.solve(&rhs, &mut trial_active) {
+                let limit = if majorant {
+                    MAX_ACTIVE_SET_ITERATIONS
+                } else {
+                    MAX_NEWTON_ACTIVE_SET_ITERATIONS
+                };
+                let s = match sub.solve(&rhs, &mut trial_active, limit, &mut iterations) {
                     Ok(s) => s,
-                    // An indefinite Newton matrix: the next model.
+                    // An indefinite Newton matrix: the next model, and no more full Newton
+                    // in this step (it would fail again near the same shape).
                     Err(_) if !majorant => continue,
                     Err(e) => return Err(e),
                 };
-                iterations += s.iterations;
                 if majorant {
-                    let v = self.value(&s.eta);
-                    accepted = Some((s.eta, v, trial_active));
+                    let v = self.value(&s);
+                    accepted = Some((s, v, trial_active));
                     break;
                 }
                 // Backtrack along the Newton step: shapes between two feasible ones are
                 // feasible (the constraints are convex).
                 let mut tau = 1.0;
                 while tau >= 1.0 / 16.0 && accepted.is_none() {
-                    let trial: Vec<f64> = current.iter().zip(&s.eta).map(|(c, e)| c + tau * (e - c)).collect();
+                    let trial: Vec<f64> = current.iter().zip(&s).map(|(c, e)| c + tau * (e - c)).collect();
                     let v = self.value(&trial);
                     let round_off = 1e-13 * value.abs();
                     if v < value - round_off || (v <= value + round_off && self.stationarity(&trial).0 < residual) {
@@ -512,7 +536,7 @@ impl MembraneSolver for DmfSurface {
         h.eta_prev = std::mem::replace(&mut h.eta, eta);
         h.step = next;
         for (p, &e) in h.passed.iter_mut().zip(&h.eta) {
-            *p |= e > 0.0;
+            *p |= e >= self.p.eps;
         }
         Ok(StepReport {
             iterations: best.iterations,

@@ -69,7 +69,7 @@ pub struct History {
     pub eta: Vec<f64>,
     /// eta^{n-1} at every node.
     pub eta_prev: Vec<f64>,
-    /// Nodes a drop has ever wetted (`dmf-surface`'s wetted floor); empty for the others.
+    /// Nodes a drop's bulk has covered (`dmf-surface`'s wetted floor); empty for the others.
     pub passed: Vec<bool>,
 }
 

@@ -32,13 +32,28 @@ pub struct Thomas {
 impl Thomas {
     /// `sub[i] = A[i+1][i]`, `diag[i] = A[i][i]`, `sup[i] = A[i][i+1]`; sub and sup have n - 1 entries.
     pub fn new(sub: &[f64], diag: &[f64], sup: &[f64]) -> Result<Self, Singular> {
+        let mut me = Self {
+            sub: Vec::new(),
+            sup_scaled: Vec::new(),
+            inv_pivot: Vec::new(),
+        };
+        me.refactor(sub, diag, sup)?;
+        Ok(me)
+    }
+
+    /// Factorise another matrix in the storage of this one (solvers that change the matrix
+    /// every iteration need no allocation).
+    pub fn refactor(&mut self, sub: &[f64], diag: &[f64], sup: &[f64]) -> Result<(), Singular> {
         let n = diag.len();
         assert!(
             sub.len() + 1 == n.max(1) && sup.len() + 1 == n.max(1),
             "tridiagonal bands must have n - 1 entries"
         );
-        let mut sup_scaled = vec![0.0; n.saturating_sub(1)];
-        let mut inv_pivot = vec![0.0; n];
+        let (sup_scaled, inv_pivot) = (&mut self.sup_scaled, &mut self.inv_pivot);
+        sup_scaled.clear();
+        sup_scaled.resize(n.saturating_sub(1), 0.0);
+        inv_pivot.clear();
+        inv_pivot.resize(n, 0.0);
         for i in 0..n {
             let pivot = if i == 0 {
                 diag[0]
@@ -58,11 +73,9 @@ impl Thomas {
                 sup_scaled[i] = sup[i] * inv_pivot[i];
             }
         }
-        Ok(Self {
-            sub: sub.to_vec(),
-            sup_scaled,
-            inv_pivot,
-        })
+        self.sub.clear();
+        self.sub.extend_from_slice(sub);
+        Ok(())
     }
 
     pub fn len(&self) -> usize {

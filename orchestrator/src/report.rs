@@ -94,6 +94,7 @@ impl Stats {
                 unconverged_steps: self.unconverged_steps,
             }),
             flux_periods: Vec::new(),
+            droplet: None,
             stepping_seconds: self.step_seconds.iter().sum(),
             exchange_median: percentile(&ex, 0.5),
             exchange_p99: percentile(&ex, 0.99),
@@ -143,6 +144,8 @@ pub struct Summary {
     pub coupling: Option<CouplingSummary>,
     /// Per completed forcing period: (flux through the section, mean x-velocity).
     pub flux_periods: Vec<(f64, f64)>,
+    /// A droplet's last measured shape.
+    pub droplet: Option<schemas::topics::DropletState>,
     /// Wall time inside the step loop (excludes start-up and shutdown).
     pub stepping_seconds: f64,
     pub exchange_median: f64,
@@ -209,6 +212,12 @@ impl Summary {
                 " Flux per period through the section (periods 2..{}): {mean:.4e} +- {std:.1e} (std), mean x-velocity {:.4e}.",
                 n + 1,
                 self.flux_periods[1..].iter().map(|f| f.1).sum::<f64>() / n as f64
+            );
+        }
+        if let Some(d) = &self.droplet {
+            p += &format!(
+                " Drop: contact lines {:.4} .. {:.4}, angles {:.2} (rear) and {:.2} (front) degrees, centroid {:.4} moving at {:.3e}.",
+                d.rear_x, d.front_x, d.rear_angle_deg, d.front_angle_deg, d.centroid, d.speed
             );
         }
         if let Some(c) = &self.coupling {

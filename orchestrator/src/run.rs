@@ -15,7 +15,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use schemas::scene::{CouplingScheme, Scene};
 use schemas::services::{create_node, OrchestratorEnd, Svc};
 use schemas::topics::{
-    self, CouplingStep, Diagnostics, FluidDiagnostics, FluidLoads, FluxPeriod, MembraneState, RunSummary,
+    self, CouplingStep, Diagnostics, DropletState, FluidDiagnostics, FluidLoads, FluxPeriod, MembraneState, RunSummary,
 };
 use schemas::wire::{layout, Command, CommandKind, FLAG_SNAPSHOT};
 use std::io::IsTerminal;
@@ -140,6 +140,12 @@ fn drive(
         CouplingScheme::Implicit => format!("implicit/{:?}", scene.coupling.acceleration).to_lowercase(),
     };
 
+    // `fluid.solver = "hydrostatic"`: the loads come from the membrane's last shape, here.
+    let hydrostatic = scene.hydrostatic().then_some(fluid_node::hydrostatic::Hydrostatic {
+        rho: scene.fluid.rho,
+        gravity: scene.fluid.gravity,
+    });
+    let mut loads = vec![0.0; 2 * n];
     for step in 1..=steps {
         let t0 = (step - 1) as f64 * dt;
         let t1 = step as f64 * dt;
@@ -158,7 +164,28 @@ fn drive(
                 stats: &mut stats,
             })?),
             (Some(m), None) => {
-                m.advance(cmd, 0, |p| p.fill(0.0), &mut stats)?;
+                match &hydrostatic {
+                    Some(h) => {
+                        let n = m.n;
+                        let eta = &m.last[..n];
+                        h.loads(&m.link.x, eta, &mut loads[..n]);
+                        if log_now {
+                            log.write(
+                                topics::FLUID_LOADS,
+                                t0,
+                                &FluidLoads {
+                                    t: t0,
+                                    step,
+                                    x: m.link.x.clone(),
+                                    f_p: loads[..n].to_vec(),
+                                    f_v: loads[n..].to_vec(),
+                                },
+                            )?;
+                        }
+                        m.advance(cmd, 0, |p| p.copy_from_slice(&loads), &mut stats)?;
+                    }
+                    None => m.advance(cmd, 0, |p| p.fill(0.0), &mut stats)?,
+                }
                 None
             }
             (None, Some(f)) => {
@@ -243,6 +270,10 @@ fn drive(
 
     let mut summary = stats.summary(steps, t_end, started.elapsed().as_secs_f64());
     summary.flux_periods = fluid.as_ref().map_or(Vec::new(), |f| f.flux.done.clone());
+    summary.droplet = membrane
+        .as_ref()
+        .and_then(|m| m.droplet.as_ref())
+        .and_then(|d| d.last.clone());
     log.write(
         topics::SUMMARY,
         t_end,
@@ -291,6 +322,40 @@ struct MembraneSide {
     length: f64,
     /// The last state's payload.
     last: Vec<f64>,
+    /// A droplet's shape, measured every step (`dmf-surface`).
+    droplet: Option<DropletWatch>,
+}
+
+/// Follows a drop's contact lines and centroid from the membrane's shape. The speed is the
+/// centroid's over the interval since the last record: a step's own displacement carries the
+/// mesh's ripple (the contact lines cross nodes), a few steps' does not.
+struct DropletWatch {
+    eps: f64,
+    dt: f64,
+    last: Option<DropletState>,
+}
+
+impl DropletWatch {
+    fn observe(&mut self, x: &[f64], eta: &[f64], step: u64, t: f64) -> Option<&DropletState> {
+        let shape = membrane_node::droplet::measure(x, eta, self.eps)?;
+        let speed = match &self.last {
+            Some(prev) if step > prev.step => (shape.centroid - prev.centroid) / (self.dt * (step - prev.step) as f64),
+            _ => 0.0,
+        };
+        self.last = Some(DropletState {
+            t,
+            step,
+            rear_x: shape.left.x,
+            front_x: shape.right.x,
+            rear_angle_deg: shape.left.angle_deg,
+            front_angle_deg: shape.right.angle_deg,
+            centroid: shape.centroid,
+            speed,
+            wetted_length: shape.wetted_length,
+            height: shape.height,
+        });
+        self.last.as_ref()
+    }
 }
 
 impl MembraneSide {
@@ -302,11 +367,17 @@ impl MembraneSide {
                 link.x.len()
             ));
         }
+        let m = &scene.membrane;
         Ok(Self {
             link,
             n,
-            length: scene.membrane.length,
+            length: m.length,
             last: Vec::new(),
+            droplet: scene.surface().then(|| DropletWatch {
+                eps: m.surface.eps(m.length, m.elements),
+                dt: scene.time.dt,
+                last: None,
+            }),
         })
     }
 
@@ -351,10 +422,16 @@ impl MembraneSide {
         stats: &mut Stats,
         log_now: bool,
     ) -> Result<(), String> {
-        let s = self.view()?;
+        let s = layout::MembraneStateView::parse(&self.last, self.n)
+            .ok_or("the membrane node's state has the wrong length")?;
         stats.record_membrane(&s, step);
         if log_now {
             log_membrane(log, &self.link.x, self.length, step, t, &s, wall, stats.volume0)?;
+        }
+        if let (Some(d), true) = (self.droplet.as_mut(), log_now) {
+            if let Some(state) = d.observe(&self.link.x, s.eta, step, t) {
+                log.write(topics::DROPLET, t, state)?;
+            }
         }
         Ok(())
     }

@@ -13,6 +13,10 @@ pub const BUILT_IN: &[(&str, &str)] = &[
     ("hydrostatic", include_str!("scenes/hydrostatic.toml")),
     ("dam-break", include_str!("scenes/dam-break.toml")),
     ("poiseuille", include_str!("scenes/poiseuille.toml")),
+    ("droplet-rest", include_str!("scenes/droplet-rest.toml")),
+    ("droplet-slope", include_str!("scenes/droplet-slope.toml")),
+    ("droplet-slope-wetted", include_str!("scenes/droplet-slope-wetted.toml")),
+    ("droplet-ceiling", include_str!("scenes/droplet-ceiling.toml")),
 ];
 
 /// The scene `cosim run` runs when none is named.

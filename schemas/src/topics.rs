@@ -24,6 +24,9 @@ pub const FLUID_LOADS: &str = "/fluid/loads";
 pub const FLUID_FLUX: &str = "/fluid/flux";
 /// With every particle snapshot: the particles marked by `fluid.marked_x` ([`MarkedParticles`]).
 pub const FLUID_MARKED: &str = "/fluid/marked";
+/// Per logged step of a droplet (`membrane.solver = "dmf-surface"`): contact lines, angles,
+/// centroid and speed ([`DropletState`]).
+pub const DROPLET: &str = "/droplet";
 /// Once, at the end: [`RunSummary`].
 pub const SUMMARY: &str = "/run/summary";
 
@@ -119,6 +122,25 @@ pub struct FluxPeriod {
     pub area: f64,
     /// Time-mean over the period of the fluid's mean x-velocity.
     pub mean_vx: f64,
+}
+
+/// A drop's shape as measured from the membrane (see `membrane_node::droplet`).
+#[derive(Debug, Clone, PartialEq, foxglove::Encode)]
+pub struct DropletState {
+    pub t: f64,
+    pub step: u64,
+    /// Contact lines: where each side's fitted shape meets the floor (rear: smaller x).
+    pub rear_x: f64,
+    pub front_x: f64,
+    /// Contact angles in degrees, from each side's slope by Young's small-slope law.
+    pub rear_angle_deg: f64,
+    pub front_angle_deg: f64,
+    /// Centre of the drop's area, and its velocity since the previous record.
+    pub centroid: f64,
+    pub speed: f64,
+    /// Length of the wetted set (eta > 0), and the greatest height.
+    pub wetted_length: f64,
+    pub height: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, foxglove::Encode)]
