@@ -77,3 +77,102 @@ pub fn run(solver: &str, elements: usize, dt: f64, steps: usize) -> Result<Bench
         mean_iterations: iterations as f64 / steps as f64,
     })
 }
+
+/// A drop relaxing to rest without gravity (beta = 0): the validation problem of
+/// `dmf-surface`, whose answer is Young's parabola (physics.md section 5).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DropSettle {
+    /// Relative errors of the half-width and the mean edge slope against the parabola.
+    pub half_width_error: f64,
+    pub slope_error: f64,
+    /// Over every step: the largest |volume drift| (relative), the smallest eta, the largest
+    /// stationarity residual and the largest rise of the energy in a step (relative).
+    pub max_volume_drift: f64,
+    pub min_eta: f64,
+    pub max_residual: f64,
+    pub max_energy_rise: f64,
+    pub steps: usize,
+    pub seconds: f64,
+    /// Active-set iterations (tridiagonal solves) per step.
+    pub mean_iterations: f64,
+}
+
+/// Relax a drop of area `volume` on [0, 2] from the parabola of angle `start_deg` towards
+/// Young's angle `theta_deg` (gamma_g = 1, alpha = 1, dt = 0.02, 3000 steps: t = 60, many
+/// relaxation times), with `elements` elements and eps = `eps_elements` elements.
+pub fn settle_drop(
+    theta_deg: f64,
+    start_deg: f64,
+    volume: f64,
+    elements: usize,
+    eps_elements: f64,
+    tolerance: f64,
+) -> Result<DropSettle, SolverError> {
+    use crate::dmf_surface::{DmfSurface, SurfaceParams};
+    use crate::droplet::{measure, slope_of_angle};
+    use crate::solver::MembraneSolver;
+    const STEPS: usize = 3000;
+    let length = 2.0;
+    let hx = length / elements as f64;
+    let params = MembraneParams {
+        length,
+        elements,
+        sigma: 1.0,
+        gamma: 1.0,
+        boundary: Boundary::Fixed,
+        dt: 0.02,
+    };
+    let s0 = slope_of_angle(start_deg);
+    let r0 = (1.5 * volume / s0).sqrt();
+    let x: Vec<f64> = (0..=elements).map(|i| i as f64 * hx).collect();
+    let eta0: Vec<f64> = x
+        .iter()
+        .map(|&x| (0.5 * s0 * r0 * (1.0 - ((x - 0.5 * length) / r0).powi(2))).max(0.0))
+        .collect();
+    let n = x.len();
+    let gamma_s = vec![-theta_deg.to_radians().cos(); n];
+    let surface = SurfaceParams {
+        beta: 0.0,
+        alpha: 1.0,
+        eps: eps_elements * hx,
+        gamma_s: gamma_s.clone(),
+        gamma_s_wetted: gamma_s,
+        max_iterations: 1000,
+        tolerance,
+    };
+    let eps = surface.eps;
+    let mut drop = DmfSurface::new(&params, surface, &eta0, &vec![0.0; n])?;
+    let zero = vec![0.0; n];
+    let area = |eta: &[f64]| eta.iter().sum::<f64>() * hx;
+    let v0 = area(&drop.history().eta);
+    let mut energy = drop.energy();
+    let (mut drift, mut min_eta, mut residual, mut rise, mut iterations) = (0.0_f64, f64::INFINITY, 0.0_f64, 0.0_f64, 0);
+    let start = Instant::now();
+    for _ in 0..STEPS {
+        let r = drop.step(&zero)?;
+        let eta = &drop.history().eta;
+        drift = drift.max(((area(eta) - v0) / v0).abs());
+        min_eta = eta.iter().fold(min_eta, |m, &e| m.min(e));
+        residual = residual.max(r.residual);
+        iterations += u64::from(r.iterations);
+        let e = drop.energy();
+        rise = rise.max((e - energy) / energy.abs());
+        energy = e;
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    let shape = measure(&x, &drop.history().eta, eps)
+        .ok_or_else(|| SolverError::Invalid(format!("the settled drop is too thin to measure at M = {elements}")))?;
+    let s = slope_of_angle(theta_deg);
+    let r = (1.5 * volume / s).sqrt();
+    Ok(DropSettle {
+        half_width_error: 0.5 * (shape.right.x - shape.left.x) / r - 1.0,
+        slope_error: 0.5 * (shape.left.slope + shape.right.slope) / s - 1.0,
+        max_volume_drift: drift,
+        min_eta,
+        max_residual: residual,
+        max_energy_rise: rise,
+        steps: STEPS,
+        seconds,
+        mean_iterations: iterations as f64 / STEPS as f64,
+    })
+}

@@ -151,3 +151,97 @@ pub fn coupling(t_end: f64, tolerance: f64) -> Result<String, String> {
     let _ = std::fs::remove_dir_all(&dir);
     Ok(out)
 }
+
+/// `cosim bench droplet`: the surface membrane's accuracy against its cost (a drop settling
+/// to Young's parabola, by resolution and eps), and the sliding drop's speed against the
+/// slope and alpha (the droplet-slope scene with the hydrostatic liquid, in-process).
+pub fn droplet() -> Result<String, String> {
+    use membrane_node::bench::settle_drop;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "drop at rest, no gravity, V = 0.1 on [0, 2], from a flatter start, 3000 steps (t = 60), tolerance 1e-8"
+    );
+    let _ = writeln!(
+        out,
+        "{:>6} {:>6} {:>8} {:>8} {:>11} {:>11} {:>9} {:>10} {:>9}",
+        "theta", "M", "hx", "eps", "R error %", "slope err %", "wall s", "us/step", "iter/step"
+    );
+    for (theta, start) in [(20.0, 10.0), (45.0, 25.0), (60.0, 30.0), (90.0, 60.0)] {
+        for (m, k) in [(200, 4.0), (400, 4.0), (800, 4.0), (1600, 4.0), (800, 8.0), (1600, 8.0)] {
+            let d = settle_drop(theta, start, 0.1, m, k, 1e-8).map_err(|e| e.to_string())?;
+            let hx = 2.0 / m as f64;
+            let _ = writeln!(
+                out,
+                "{theta:>6} {m:>6} {hx:>8.5} {:>8.4} {:>11.3} {:>11.3} {:>9.2} {:>10.1} {:>9.1}",
+                k * hx,
+                100.0 * d.half_width_error,
+                100.0 * d.slope_error,
+                d.seconds,
+                1e6 * d.seconds / d.steps as f64,
+                d.mean_iterations
+            );
+        }
+    }
+    let _ = writeln!(
+        out,
+        "\nsliding drop (droplet-slope: V = 0.3, theta = 60, hydrostatic liquid), speed from the centroid over t in [4, 8]"
+    );
+    let _ = writeln!(
+        out,
+        "{:>7} {:>6} {:>10} {:>14} {:>10} {:>10} {:>9}",
+        "slope", "alpha", "speed", "speed * alpha", "rear deg", "front deg", "wall s"
+    );
+    for (slope, alpha) in [(15.0, 1.0), (30.0, 1.0), (45.0, 1.0), (60.0, 1.0), (45.0, 0.5), (45.0, 2.0)] {
+        let r = slide(slope, alpha)?;
+        let _ = writeln!(
+            out,
+            "{slope:>7} {alpha:>6} {:>10.4} {:>14.4} {:>10.2} {:>10.2} {:>9.2}",
+            r.0,
+            r.0 * alpha,
+            r.1,
+            r.2,
+            r.3
+        );
+    }
+    Ok(out)
+}
+
+/// droplet-slope at `slope_deg` and `alpha`, stepped in-process with the hydrostatic loads:
+/// (mean speed over the second half, rear and front angles at the end, wall seconds).
+fn slide(slope_deg: f64, alpha: f64) -> Result<(f64, f64, f64, f64), String> {
+    let (source, text) = crate::scenes::resolve("droplet-slope")?;
+    let (sin, cos) = slope_deg.to_radians().sin_cos();
+    let overrides = [
+        format!("fluid.gravity=[{sin},{}]", -cos),
+        format!("membrane.surface.alpha={alpha}"),
+    ];
+    let scene = schemas::scene::Scene::load(&source, &text, &overrides).map_err(|e| e.to_string())?;
+    let mut m = membrane_node::model::Membrane::from_scene(&scene)?;
+    let h = fluid_node::hydrostatic::Hydrostatic {
+        rho: scene.fluid.rho,
+        gravity: scene.fluid.gravity,
+    };
+    let eps = scene.membrane.surface.eps(scene.membrane.length, scene.membrane.elements);
+    let x = m.x().to_vec();
+    let (mut f_p, f_v) = (vec![0.0; x.len()], vec![0.0; x.len()]);
+    let steps = scene.steps();
+    let centroid = |eta: &[f64]| {
+        membrane_node::droplet::measure(&x, eta, eps)
+            .ok_or_else(|| format!("slope {slope_deg}, alpha {alpha}: the drop cannot be measured"))
+    };
+    let start = std::time::Instant::now();
+    let mut mid = None;
+    for step in 1..=steps {
+        h.loads(&x, m.eta(), &mut f_p);
+        m.advance(&f_p, &f_v)?;
+        if step == steps / 2 {
+            mid = Some((m.t(), centroid(m.eta())?.centroid));
+        }
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    let end = centroid(m.eta())?;
+    let (t_mid, c_mid) = mid.ok_or("the run is too short")?;
+    let speed = (end.centroid - c_mid) / (m.t() - t_mid);
+    Ok((speed, end.left.angle_deg, end.right.angle_deg, seconds))
+}

@@ -103,6 +103,9 @@ pub enum BenchWhat {
         #[arg(long, default_value_t = 1e-6)]
         tolerance: f64,
     },
+    /// The droplet's surface membrane: contact-angle error against resolution and cost, and
+    /// the sliding speed against the slope and alpha.
+    Droplet,
     /// Steps per second of each membrane solver, and the exact/descent speed ratio.
     Membrane {
         /// At most 100 times this many steps per measurement (each aims for 0.3 s).

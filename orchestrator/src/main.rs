@@ -152,6 +152,15 @@ fn main() -> ExitCode {
             Err(e) => fail(FAILED, &e),
         },
         Cmd::Bench {
+            what: BenchWhat::Droplet,
+        } => match bench::droplet() {
+            Ok(table) => {
+                print!("{table}");
+                ExitCode::SUCCESS
+            }
+            Err(e) => fail(FAILED, &e),
+        },
+        Cmd::Bench {
             what: BenchWhat::Membrane { steps },
         } => match bench::membrane(steps) {
             Ok(table) => {
