@@ -61,6 +61,7 @@ pub fn dam_break_section(solver: &str, resolution: usize) -> FluidSection {
             x: [0.0, A],
             y: [0.0, 2.0 * A],
             velocity: [0.0, 0.0],
+            under_membrane: false,
         }],
         walls: vec![WallSpec {
             tank: Some([0.0, 6.0 * A, 0.0, 3.0 * A]),
@@ -269,6 +270,7 @@ pub fn hydrostatic(solver: &str) -> Result<crate::validation::HydrostaticNoise, 
             x: [0.0, w],
             y: [0.0, depth],
             velocity: [0.0, 0.0],
+            under_membrane: false,
         }],
         walls: vec![WallSpec {
             tank: Some([0.0, w, 0.0, 0.3]),

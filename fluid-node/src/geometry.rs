@@ -20,8 +20,10 @@ pub struct Geometry {
 }
 
 /// Build the particles of a (validated) section: fluid first (block by block, row by row),
-/// then the boundary particles in lattice order.
-pub fn build(section: &FluidSection) -> Geometry {
+/// then the boundary particles in lattice order. `ceiling` is the membrane's initial shape
+/// y = eta0(x), which bounds the blocks marked `under_membrane` (a point is fluid if its
+/// centre lies under it); such blocks hold nothing without one.
+pub fn build(section: &FluidSection, ceiling: Option<&dyn Fn(f64) -> f64>) -> Geometry {
     let l0 = section.spacing;
     let o = section.lattice_origin();
     let domain = Domain {
@@ -39,6 +41,9 @@ pub fn build(section: &FluidSection) -> Geometry {
     let mut fluid_cells = BTreeSet::new();
     for b in &section.blocks {
         for p in section.block_points(b) {
+            if b.under_membrane && !ceiling.is_some_and(|eta| p[1] < eta(p[0])) {
+                continue;
+            }
             let c = index(p);
             if fluid_cells.insert(c) {
                 particles.push(Kind::Fluid, at(c), b.velocity);

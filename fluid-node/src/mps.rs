@@ -216,7 +216,15 @@ impl<S: Scheme> Mps<S> {
     /// Build from a validated section (see [`crate::solver::build`]), bounded by a membrane
     /// if `interface` is given.
     pub fn new(scheme: S, section: &FluidSection, interface: Option<InterfaceSpec>) -> Result<Self, FluidError> {
-        let mut g = geometry::build(section);
+        if let (None, Some(i)) = (&interface, section.blocks.iter().position(|b| b.under_membrane)) {
+            return Err(FluidError::Invalid(format!(
+                "fluid.blocks[{i}].under_membrane: the block fills the region under a membrane, and this fluid has none"
+            )));
+        }
+        let ceiling = interface
+            .as_ref()
+            .map(|spec: &InterfaceSpec| move |x: f64| spec.interpolate(&spec.eta0, x).0);
+        let mut g = geometry::build(section, ceiling.as_ref().map(|f| f as &dyn Fn(f64) -> f64));
         if g.fluid == 0 {
             return Err(FluidError::Invalid("the scene has no fluid particles".into()));
         }

@@ -226,3 +226,64 @@ fn other_mistakes_are_named() {
     let e = load(&format!("{BASE}spacingg = 1.0\n{good}{TANK}")).unwrap_err();
     assert!(e.problem.contains("spacingg"), "{e}");
 }
+
+/// A drop on a floor under a membrane, filled by an `under_membrane` block.
+const DROP: &str = r#"
+[time]
+dt = 1e-3
+t_end = 0.1
+[membrane]
+solver = "dmf-surface"
+length = 2.0
+elements = 80
+eta0 = "max(0, 0.3*(1-((x-1)/0.5)^2))"
+[fluid]
+solver = "mps"
+spacing = 0.025
+rho = 1.0
+gravity = [0.0, -1.0]
+[[fluid.walls]]
+box = [0.0, 2.0, 0.0, 0.5]
+"#;
+
+#[test]
+fn a_block_under_the_membrane_loads_and_fills_only_under_eta0() {
+    let text = format!("{DROP}[[fluid.blocks]]\nx = [0.0, 2.0]\ny = [0.0, 0.3]\nunder_membrane = true\n");
+    let scene = load(&text).unwrap_or_else(|e| panic!("{e}"));
+    let spec = fluid_node::node::interface_of(&scene).unwrap().expect("coupled");
+    let f = fluid_node::build_coupled(&scene.fluid, scene.time.dt, Some(spec.clone())).unwrap();
+    let p = f.particles();
+    let fluid: Vec<[f64; 2]> = (0..p.len())
+        .filter(|&i| p.kind[i].is_fluid())
+        .map(|i| p.position[i])
+        .collect();
+    // Per column the lattice points with their centre under eta0: round(eta0 / l0) of them.
+    let l0 = 0.025;
+    let expected: usize = (0..80)
+        .map(|c| {
+            let x = (c as f64 + 0.5) * l0;
+            (spec.interpolate(&spec.eta0, x).0 / l0).round() as usize
+        })
+        .sum();
+    assert_eq!(fluid.len(), expected);
+    assert!(fluid
+        .iter()
+        .all(|q| q[1] > 0.0 && q[1] < spec.interpolate(&spec.eta0, q[0]).0));
+}
+
+#[test]
+fn a_block_under_the_membrane_without_a_membrane_is_rejected() {
+    let text = format!("{BASE}{TANK}[[fluid.blocks]]\nx = [0.0, 0.2]\ny = [0.0, 0.1]\nunder_membrane = true\n");
+    expect(&text, "fluid.blocks[0].under_membrane", &["no membrane"]);
+}
+
+#[test]
+fn a_block_under_the_membrane_that_holds_no_fluid_is_rejected() {
+    // The box lies beside the drop, where eta0 = 0.
+    let text = format!("{DROP}[[fluid.blocks]]\nx = [1.6, 2.0]\ny = [0.0, 0.3]\nunder_membrane = true\n");
+    expect(
+        &text,
+        "fluid.blocks[0]",
+        &["under_membrane", "no lattice point", "membrane.eta0"],
+    );
+}

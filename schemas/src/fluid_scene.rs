@@ -176,6 +176,13 @@ pub struct FluidBlock {
     /// Initial velocity of the block's particles. Default `[0, 0]`.
     #[serde(default)]
     pub velocity: [f64; 2],
+    /// Only the lattice points of the box whose centre lies under the membrane's initial
+    /// shape, y < eta0(x), are fluid (a coupled scene only): a drop's shape is filled without
+    /// describing it as rectangles. The centre rule (rather than the whole cell under eta0)
+    /// makes the fluid's area match the membrane's volume to within half a cell per column
+    /// instead of falling short by half a cell per column. Default false.
+    #[serde(default)]
+    pub under_membrane: bool,
 }
 
 /// One wall: exactly one of `box` and `polyline`.

@@ -375,6 +375,15 @@ impl Scene {
                 "fluid.valves",
                 "valves hang from the membrane, and the scene has none".into(),
             );
+        } else if let Some(i) = self.fluid.blocks.iter().position(|b| b.under_membrane) {
+            if self.has_fluid() {
+                return err(
+                    &format!("fluid.blocks[{i}].under_membrane"),
+                    "fills the region under the membrane's eta0, and the scene has no membrane \
+                     (membrane.solver = \"none\")"
+                        .into(),
+                );
+            }
         }
         if !self.has_membrane() && !self.has_fluid() {
             return err(
@@ -491,6 +500,7 @@ impl Scene {
             }
         }
         for (i, b) in f.blocks.iter().enumerate() {
+            let mut under = 0usize;
             for p in f.block_points(b) {
                 let x = match m.boundary {
                     BoundaryKind::Periodic => p[0].rem_euclid(m.length),
@@ -507,6 +517,11 @@ impl Scene {
                     }
                 };
                 let top = eta0.eval(&membrane_args(x, 0.0, m.length)).unwrap_or(f64::NAN);
+                if b.under_membrane {
+                    // The fluid node keeps only the points under eta0 (see FluidBlock).
+                    under += (p[1] < top) as usize;
+                    continue;
+                }
                 if top.is_nan() || p[1] + 0.5 * f.spacing > top + 1e-9 * f.spacing {
                     return err(
                         &format!("fluid.blocks[{i}]"),
@@ -517,6 +532,16 @@ impl Scene {
                         ),
                     );
                 }
+            }
+            if b.under_membrane && under == 0 {
+                return err(
+                    &format!("fluid.blocks[{i}]"),
+                    format!(
+                        "has under_membrane = true, and no lattice point of its box x = {:?}, y = {:?} lies under \
+                         membrane.eta0 (`{}`): it would hold no fluid",
+                        b.x, b.y, m.eta0
+                    ),
+                );
             }
         }
         Ok(())
