@@ -64,8 +64,9 @@ impl InterfaceSpec {
         (v[a] + s * (v[b] - v[a]), (v[b] - v[a]) / self.h())
     }
 
-    /// Lumped L2 projection of a field constant on cells `[lo, hi)` (which tile [0, L]) onto
-    /// the nodes: `out[i] = int phi_i p / int phi_i`.
+    /// Lumped L2 projection of a field constant on cells `[lo, hi)` (which tile [0, L], or a
+    /// part of it: the field is then projected on that part) onto the nodes:
+    /// `out[i] = int phi_i p / int phi_i`, 0 at a node whose hat meets no cell.
     pub fn project(&self, cells: &[(f64, f64, f64)], out: &mut [f64]) {
         let h = self.h();
         let n = self.nodes();

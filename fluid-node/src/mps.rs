@@ -204,6 +204,14 @@ pub struct Mps<S: Scheme> {
     moving: Vec<(usize, [f64; 2])>,
     /// Loads on the membrane's nodes after the last step, `[f_p, f_v]`.
     loads: [Vec<f64>; 2],
+    /// The membrane's nodal eta where its particles stand now, and at the end of the coming
+    /// step (from the last `set_interface`).
+    eta: Vec<f64>,
+    eta_end: Vec<f64>,
+    /// Whether each particle carried a pressure in the last sub-step (a pressure-solving kind,
+    /// and for a boundary particle of a sealed fluid: with a fluid particle within the
+    /// Laplacian radius).
+    pressured: Vec<bool>,
     /// Valves hinged on the membrane, their hinges now and at the end of the coming step.
     valves: Vec<Valve>,
     hinges: Vec<[f64; 2]>,
@@ -253,7 +261,11 @@ impl<S: Scheme> Mps<S> {
             valves.push(valve);
             hinges.push([v.x, Valve::pivot_below(top, params.l0)]);
         }
+        let eta = interface.as_ref().map_or(Vec::new(), |b| b.spec.eta0.clone());
         Ok(Mps {
+            eta_end: eta.clone(),
+            eta,
+            pressured: Vec::new(),
             hinges_end: hinges.clone(),
             hinges_sub: Vec::new(),
             valves,
@@ -470,8 +482,31 @@ impl<S: Scheme> Mps<S> {
         acc.min_distance = acc.min_distance.min(rmin2.sqrt() / prm.l0);
         let threshold = prm.beta * k.n0;
         let surface = prm.free_surface;
+        // In a sealed fluid a boundary particle carries a pressure only with a fluid particle
+        // within the Laplacian radius: the floor under a dry membrane, and the dry membrane on
+        // it, would otherwise carry the fluid's pressure out by diffusion (and onto the dry
+        // nodes' loads). The others enter the equation as dummies do. With a free surface such
+        // particles get p = 0 from their low density, as before.
+        let re_lap2 = k.re_lap * k.re_lap;
+        let pressured: Vec<bool> = (0..n)
+            .into_par_iter()
+            .with_min_len(CHUNK)
+            .map(|i| {
+                if !kind[i].solves_pressure() {
+                    return false;
+                }
+                if surface || kind[i].moves_with_flow() {
+                    return true;
+                }
+                nb.of(i).iter().any(|&j| {
+                    let j = j as usize;
+                    let d = domain.delta(xs[i], xs[j]);
+                    kind[j].moves_with_flow() && d[0] * d[0] + d[1] * d[1] < re_lap2
+                })
+            })
+            .collect();
         let dirichlet: Vec<bool> = (0..n)
-            .map(|i| surface && kind[i].solves_pressure() && n_star[i] < threshold)
+            .map(|i| surface && pressured[i] && n_star[i] < threshold)
             .collect();
         acc.free_surface = (0..n).filter(|&i| dirichlet[i] && kind[i].is_fluid()).count();
 
@@ -483,7 +518,7 @@ impl<S: Scheme> Mps<S> {
             .order
             .iter()
             .copied()
-            .filter(|&i| kind[i as usize].solves_pressure() && !dirichlet[i as usize])
+            .filter(|&i| pressured[i as usize] && !dirichlet[i as usize])
             .collect();
         let (unknowns, split) = dissect(&candidates, &xs, k.re_lap, domain.periodic_x.is_some());
         for (u, &i) in unknowns.iter().enumerate() {
@@ -517,8 +552,8 @@ impl<S: Scheme> Mps<S> {
                     let mut gh = 0.0;
                     for &j in nb.of(i) {
                         let j = j as usize;
-                        let pressured = kind[j].solves_pressure();
-                        if !pressured && !ghosts {
+                        let carries = pressured[j];
+                        if !carries && !ghosts {
                             continue;
                         }
                         let d = domain.delta(xs[i], xs[j]);
@@ -526,7 +561,7 @@ impl<S: Scheme> Mps<S> {
                         if a == 0.0 {
                             continue;
                         }
-                        if !pressured {
+                        if !carries {
                             gh += a * (rho_g[0] * d[0] + rho_g[1] * d[1]);
                             continue;
                         }
@@ -660,10 +695,10 @@ impl<S: Scheme> Mps<S> {
             .with_min_len(CHUNK)
             .map(|i| {
                 let mut m = pressure[i];
-                if kind[i].solves_pressure() {
+                if pressured[i] {
                     for &j in nb.near(i) {
                         let j = j as usize;
-                        if kind[j].solves_pressure() && pressure[j] < m {
+                        if pressured[j] && pressure[j] < m {
                             let d = domain.delta(xs[i], xs[j]);
                             if d[0] * d[0] + d[1] * d[1] < k.re * k.re {
                                 m = pressure[j];
@@ -694,7 +729,7 @@ impl<S: Scheme> Mps<S> {
                 let mut m = [0.0; 3]; // xx, xy, yy
                 for &j in nb.near(i) {
                     let j = j as usize;
-                    if !kind[j].solves_pressure() {
+                    if !pressured[j] {
                         continue;
                     }
                     let d = domain.delta(xs[i], xs[j]);
@@ -759,6 +794,7 @@ impl<S: Scheme> Mps<S> {
         acc.substeps += 1;
         self.time += h;
         self.nb_buf = nb;
+        self.pressured = pressured;
         Ok(())
     }
 
@@ -826,6 +862,7 @@ impl<S: Scheme> FluidSolver for Mps<S> {
             steps: self.steps,
             particles: self.particles.clone(),
             loads: self.loads.clone(),
+            eta: self.eta.clone(),
             valves: self.valves.iter().map(|v| v.state()).collect(),
             hinges: self.hinges.clone(),
         }
@@ -836,6 +873,8 @@ impl<S: Scheme> FluidSolver for Mps<S> {
         self.steps = state.steps;
         self.particles = state.particles.clone();
         self.loads = state.loads.clone();
+        self.eta.clone_from(&state.eta);
+        self.eta_end.clone_from(&state.eta);
         for (v, &s) in self.valves.iter_mut().zip(&state.valves) {
             v.set_state(s);
         }
@@ -874,6 +913,7 @@ impl<S: Scheme> FluidSolver for Mps<S> {
             }
         }
         self.boundary_end = b.place(eta, eta_t);
+        self.eta_end = eta.to_vec();
         for (end, v) in self.hinges_end.iter_mut().zip(&self.valves) {
             *end = [
                 v.hinge_x,
@@ -957,6 +997,9 @@ impl<S: Scheme> Mps<S> {
         }
         self.time = t_end;
         self.steps = step;
+        if !self.boundary_end.is_empty() {
+            self.eta.clone_from(&self.eta_end);
+        }
         self.boundary_end.clear();
         self.moving.clear();
         self.hinges.clone_from(&self.hinges_end);
@@ -1033,6 +1076,11 @@ impl<S: Scheme> Mps<S> {
     /// load mu eta_x (dv_y/dx - dv_x/dy) (physics.md eq. 8), the velocity gradient from the
     /// fluid and membrane particles within r_e of the membrane particle, with the moment
     /// matrix (exact for a linear velocity); then projected onto the nodes.
+    ///
+    /// Only wet columns take part: eta > 0 there and the membrane particle carried a pressure
+    /// (it had fluid within the Laplacian radius). A node gets the projection of the wet
+    /// columns in its hat's support, and exactly 0 where eta = 0 (dry: the membrane solver
+    /// holds it on the floor) or where no column of its support is wet.
     fn membrane_loads(&self) -> [Vec<f64>; 2] {
         let Some(b) = &self.interface else {
             return [Vec::new(), Vec::new()];
@@ -1040,6 +1088,12 @@ impl<S: Scheme> Mps<S> {
         let (p, prm, k, domain) = (&self.particles, &self.params, &self.reference, &self.domain);
         let g = prm.gravity;
         let min_moment = 0.25 * k.n0 / D;
+        let wet: Vec<bool> = b
+            .first
+            .iter()
+            .zip(&b.columns)
+            .map(|(&i, &x)| self.pressured.get(i).copied().unwrap_or(false) && b.spec.interpolate(&self.eta, x).0 > 0.0)
+            .collect();
         let cols: Vec<(f64, f64)> = b
             .first
             .iter()
@@ -1083,7 +1137,19 @@ impl<S: Scheme> Mps<S> {
         let mut out = [vec![0.0; b.spec.nodes()], vec![0.0; b.spec.nodes()]];
         for (q, o) in out.iter_mut().enumerate() {
             let v: Vec<f64> = cols.iter().map(|c| if q == 0 { c.0 } else { c.1 }).collect();
-            b.spec.project(&b.cells(&v), o);
+            let cells: Vec<(f64, f64, f64)> = b
+                .cells(&v)
+                .into_iter()
+                .zip(&wet)
+                .filter(|c| *c.1)
+                .map(|c| c.0)
+                .collect();
+            b.spec.project(&cells, o);
+            for (f, &e) in o.iter_mut().zip(&self.eta) {
+                if e <= 0.0 {
+                    *f = 0.0;
+                }
+            }
         }
         out
     }

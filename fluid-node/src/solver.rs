@@ -89,6 +89,9 @@ pub struct FluidState {
     pub particles: Particles,
     /// The membrane loads of that state, `[f_p, f_v]` (empty without a membrane).
     pub loads: [Vec<f64>; 2],
+    /// The membrane's eta at its nodes where its particles stand (empty without a membrane):
+    /// the loads are zero at nodes with eta = 0 (dry, on the floor).
+    pub eta: Vec<f64>,
     /// The valves' (angle, angular velocity) and hinge positions.
     pub valves: Vec<crate::rigid::ValveState>,
     pub hinges: Vec<[f64; 2]>,

@@ -1,0 +1,201 @@
+//! A drop of MPS liquid at rest on a floor under a prescribed, static surface membrane (the
+//! fluid half of "a drop at rest settles to the same shape with MPS and with the hydrostatic
+//! model"): the parabola eta = H (1 - (x - xc)^2 / R^2) on |x - xc| < R, 0 elsewhere, filled
+//! by an `under_membrane` block. The membrane is held still (`set_interface` with the static
+//! eta and eta_t = 0 every step). After settling, the time-mean pressure loads f_p at the wet
+//! nodes must be hydrostatic, p0 + rho g . (x, eta(x)), up to the constant p0 (the membrane's
+//! multiplier takes up the level of a sealed fluid), for gravity straight down and tilted (a
+//! slope); the loads at the dry nodes are exactly 0; no fluid particle is ever above the
+//! membrane or below the floor; the particle count is constant.
+
+use fluid_node::node::interface_of;
+use fluid_node::{build_coupled, FluidSolver, Kind};
+use schemas::scene::Scene;
+
+const H: f64 = 0.3;
+const R: f64 = 0.5;
+const XC: f64 = 1.0;
+const L: f64 = 2.0;
+/// Settle for T_END / 2, average over the second half.
+const T_END: f64 = 10.0;
+
+fn scene(solver: &str, gravity: [f64; 2], elements: usize, spacing: f64) -> String {
+    format!(
+        r#"
+[time]
+dt = 5e-3
+t_end = {T_END}
+[membrane]
+solver = "dmf-surface"
+length = {L}
+elements = {elements}
+boundary = "fixed"
+eta0 = "max(0, {H}*(1-((x-{XC})/{R})^2))"
+[fluid]
+solver = "{solver}"
+spacing = {spacing}
+rho = 1.0
+mu = 0.02
+adaptive_dt = true
+gravity = [{}, {}]
+[[fluid.blocks]]
+x = [0.0, {L}]
+y = [0.0, {H}]
+under_membrane = true
+[[fluid.walls]]
+box = [0.0, {L}, 0.0, 0.5]
+"#,
+        gravity[0], gravity[1]
+    )
+}
+
+/// What a settled run measured.
+struct Settled {
+    /// RMS and largest |f_p - p_hydrostatic - p0| over the judged wet nodes, in rho |g| H.
+    rms: f64,
+    max: f64,
+    /// Nodes judged, and the wet nodes left out next to the contact lines.
+    judged: usize,
+    /// The largest height of a fluid particle above eta at its x, and depth below the floor
+    /// (negative: none), in spacings, over every step.
+    above: f64,
+    below: f64,
+    fluid: usize,
+    area: f64,
+    volume: f64,
+}
+
+fn run(solver: &str, gravity: [f64; 2], elements: usize, spacing: f64, skip: usize) -> Settled {
+    let scene =
+        Scene::load("drop.toml", &scene(solver, gravity, elements, spacing), &[]).unwrap_or_else(|e| panic!("{e}"));
+    let spec = interface_of(&scene).unwrap().expect("coupled");
+    let eta = spec.eta0.clone();
+    let zeros = vec![0.0; eta.len()];
+    let mut f = build_coupled(&scene.fluid, scene.time.dt, Some(spec.clone())).unwrap_or_else(|e| panic!("{e}"));
+    let fluid_of = |f: &dyn FluidSolver| f.particles().kind.iter().filter(|k| k.is_fluid()).count();
+    let count = (f.particles().len(), fluid_of(f.as_ref()));
+    let l0 = f.spacing();
+    let h = L / elements as f64;
+    let x: Vec<f64> = (0..eta.len()).map(|i| i as f64 * h).collect();
+    let (mut sum, mut samples) = (vec![0.0; eta.len()], 0usize);
+    let (mut above, mut below) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for _ in 0..scene.steps() {
+        f.set_interface(&eta, &zeros).unwrap();
+        let d = f
+            .step(scene.time.dt)
+            .unwrap_or_else(|e| panic!("{solver} g = {gravity:?}: {e}"));
+        let p = f.particles();
+        // Pressure unknowns: the fluid and the boundary particles near it only (the Laplacian
+        // radius, plus half a spacing for the motion within the step), not the dry floor.
+        let reach = (scene.fluid.r_e_laplacian + 0.5) * l0;
+        let fluid_pos: Vec<[f64; 2]> = (0..p.len())
+            .filter(|&i| p.kind[i].is_fluid())
+            .map(|i| p.position[i])
+            .collect();
+        let near = (0..p.len())
+            .filter(|&i| matches!(p.kind[i], Kind::Wall | Kind::Membrane))
+            .filter(|&i| {
+                fluid_pos
+                    .iter()
+                    .any(|q| (q[0] - p.position[i][0]).hypot(q[1] - p.position[i][1]) < reach)
+            })
+            .count();
+        assert!(
+            d.unknowns <= count.1 + near,
+            "{} pressure unknowns, more than the {} fluid and {near} boundary particles near it",
+            d.unknowns,
+            count.1
+        );
+        assert_eq!(
+            (p.len(), fluid_of(f.as_ref())),
+            count,
+            "particle count changed at t = {}",
+            f.time()
+        );
+        for i in (0..p.len()).filter(|&i| p.kind[i] == Kind::Fluid) {
+            let [px, py] = p.position[i];
+            above = above.max((py - spec.interpolate(&eta, px).0) / l0);
+            below = below.max(-py / l0);
+        }
+        let (fp, fv) = f.loads();
+        for i in (0..eta.len()).filter(|&i| eta[i] <= 0.0) {
+            assert!(
+                fp[i] == 0.0 && fv[i] == 0.0,
+                "dry node {i} (x = {}) has loads {} {}",
+                x[i],
+                fp[i],
+                fv[i]
+            );
+        }
+        if f.time() > 0.5 * T_END {
+            for (s, v) in sum.iter_mut().zip(fp) {
+                *s += v;
+            }
+            samples += 1;
+        }
+    }
+    let wet: Vec<usize> = (0..eta.len()).filter(|&i| eta[i] > 0.0).collect();
+    let judged: Vec<usize> = wet[skip..wet.len() - skip].to_vec();
+    let rho = scene.fluid.rho;
+    let g = (gravity[0].powi(2) + gravity[1].powi(2)).sqrt();
+    let diff: Vec<f64> = judged
+        .iter()
+        .map(|&i| sum[i] / samples as f64 - rho * (gravity[0] * x[i] + gravity[1] * eta[i]))
+        .collect();
+    let p0 = diff.iter().sum::<f64>() / diff.len() as f64;
+    let err: Vec<f64> = diff.iter().map(|d| (d - p0) / (rho * g * H)).collect();
+    for &i in &wet {
+        let e = (sum[i] / samples as f64 - rho * (gravity[0] * x[i] + gravity[1] * eta[i]) - p0) / (rho * g * H);
+        let left_out = if judged.contains(&i) { "" } else { " (left out)" };
+        println!("node {i:4} x = {:.4} eta = {:.4} err = {e:+.4}{left_out}", x[i], eta[i]);
+    }
+    let volume: f64 = (0..eta.len())
+        .map(|i| eta[i] * if i == 0 || i == elements { 0.5 * h } else { h })
+        .sum();
+    Settled {
+        rms: (err.iter().map(|e| e * e).sum::<f64>() / err.len() as f64).sqrt(),
+        max: err.iter().fold(0.0f64, |m, e| m.max(e.abs())),
+        judged: judged.len(),
+        above,
+        below,
+        fluid: count.1,
+        area: count.1 as f64 * l0 * l0,
+        volume,
+    }
+}
+
+fn check(solver: &str, gravity: [f64; 2]) {
+    let s = run(solver, gravity, 80, 0.025, 2);
+    println!(
+        "{solver}, g = {gravity:?}: hydrostatic load error RMS {:.4}, max {:.4} rho|g|H over {} wet nodes (2 left out \
+         at each contact line); fluid {} particles, area {:.5} vs membrane volume {:.5}; highest fluid particle {:.3} \
+         spacings above eta, lowest {:.3} below the floor",
+        s.rms, s.max, s.judged, s.fluid, s.area, s.volume, s.above, s.below
+    );
+    assert!(
+        s.rms < 0.02 && s.max < 0.02,
+        "{solver} g = {gravity:?}: RMS {} max {}",
+        s.rms,
+        s.max
+    );
+    assert!(
+        s.above < 0.0,
+        "a fluid particle rose {} spacings above the membrane",
+        s.above
+    );
+    assert!(
+        s.below < 0.0,
+        "a fluid particle sank {} spacings below the floor",
+        s.below
+    );
+}
+
+#[test]
+fn drop_at_rest_under_gravity_has_hydrostatic_loads_and_dry_nodes_carry_none() {
+    check("mps-hs-hl", [0.0, -1.0]);
+}
+
+#[test]
+fn drop_at_rest_under_tilted_gravity_has_hydrostatic_loads_and_dry_nodes_carry_none() {
+    check("mps-hs-hl", [0.3, -0.95]);
+}
