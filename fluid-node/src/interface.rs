@@ -110,9 +110,12 @@ pub struct MembraneBoundary {
     pub spec: InterfaceSpec,
     l0: f64,
     layers: usize,
+    /// Particles per column: `layers`, and above them as many dummies again as the steepest
+    /// step between neighbouring columns of eta0 twice over, in spacings (see `build`).
+    pub stack: usize,
     /// Column centres x_c over [0, L] (the columns that move).
     pub columns: Vec<f64>,
-    /// Index of the first particle of column c; its `layers` particles follow, bottom first.
+    /// Index of the first particle of column c; its `stack` particles follow, bottom first.
     pub first: Vec<usize>,
 }
 
@@ -120,6 +123,14 @@ impl MembraneBoundary {
     /// Add the membrane's particles (and the lid of a fixed membrane) to `p` at eta0, after
     /// removing the boundary particles that stand where the membrane's do or above them.
     /// `layers`: the boundary thickness in spacings (wall layer and dummies).
+    ///
+    /// Where eta rises by S between neighbouring columns (a drop's edge, up to a vertical
+    /// one), the lower column's stack stands beside the higher column's fluid: a stack of
+    /// `layers` would leave that fluid a side open above it, and a thin neighbourhood. So each
+    /// column carries ceil(2 S_max / l0) more dummies on top (S_max the steepest step of eta0;
+    /// twice, for the shape to steepen), which change nothing where the membrane is flat: they
+    /// stand beyond the Laplacian radius of the fluid. The ones beside fluid carry a pressure
+    /// (see [`MembraneBoundary::side_walls`]).
     pub fn build(spec: InterfaceSpec, l0: f64, layers: usize, p: &mut Particles) -> MembraneBoundary {
         let length = spec.length;
         let count = (length / l0).round() as usize;
@@ -148,12 +159,19 @@ impl MembraneBoundary {
             }
             *p = kept;
         }
+        let heights: Vec<f64> = columns.iter().map(|&x| line(x)).collect();
+        let steepest = heights.windows(2).map(|w| (w[1] - w[0]).abs()).fold(0.0, f64::max);
+        let wrap = match (spec.periodic, heights.first(), heights.last()) {
+            (true, Some(a), Some(b)) => (a - b).abs(),
+            _ => 0.0,
+        };
+        let stack = layers + (2.0 * steepest.max(wrap) / l0 - 1e-6).ceil().max(0.0) as usize;
         let mut first = Vec::with_capacity(count);
         for &x in &columns {
             first.push(p.len());
             let (eta, slope) = spec.interpolate(&spec.eta0, x);
             let (eta_t, _) = spec.interpolate(&spec.eta_t0, x);
-            for k in 0..layers {
+            for k in 0..stack {
                 let (normal, depth) = column_frame(slope, k, l0);
                 let kind = if k == 0 { Kind::Membrane } else { Kind::Dummy };
                 p.push_boundary(kind, [x, eta + (k as f64 + 0.5) * l0], [0.0, eta_t], normal, depth);
@@ -181,6 +199,7 @@ impl MembraneBoundary {
             spec,
             l0,
             layers,
+            stack,
             columns,
             first,
         }
@@ -189,11 +208,11 @@ impl MembraneBoundary {
     /// Where the membrane's particles stand for the boundary (eta, eta_t) at the nodes, with
     /// their velocities, normals and depths: (index, position, velocity, normal, depth).
     pub fn place(&self, eta: &[f64], eta_t: &[f64]) -> Vec<Placed> {
-        let mut out = Vec::with_capacity(self.columns.len() * self.layers);
+        let mut out = Vec::with_capacity(self.columns.len() * self.stack);
         for (c, &x) in self.columns.iter().enumerate() {
             let (e, slope) = self.spec.interpolate(eta, x);
             let (v, _) = self.spec.interpolate(eta_t, x);
-            for k in 0..self.layers {
+            for k in 0..self.stack {
                 let (normal, depth) = column_frame(slope, k, self.l0);
                 out.push((
                     self.first[c] + k,
@@ -205,6 +224,36 @@ impl MembraneBoundary {
             }
         }
         out
+    }
+
+    /// Mark in `capable` the dummies of the columns that stand beside a higher neighbour's
+    /// fluid, as wall particles do (a pressure, so that the fluid is pushed back from the
+    /// side as from a wall's first layer, not drawn into a layer of dummies): particle k >= 1
+    /// of column c when it stands below a neighbour's interface, (k + 1/2) l0 <
+    /// max(eta_{c-1}, eta_{c+1}) - eta_c, the heights read from the
+    /// membrane particles in `pos`; a fixed membrane's lid counts at the rim height.
+    pub fn side_walls(&self, pos: &[[f64; 2]], capable: &mut [bool]) {
+        let n = self.columns.len();
+        let height = |c: usize| pos[self.first[c]][1] - 0.5 * self.l0;
+        let rim = |end: usize| self.spec.eta0[end];
+        for c in 0..n {
+            let left = match (c, self.spec.periodic) {
+                (0, true) => height(n - 1),
+                (0, false) => rim(0),
+                _ => height(c - 1),
+            };
+            let right = match (c + 1 == n, self.spec.periodic) {
+                (true, true) => height(0),
+                (true, false) => rim(self.spec.eta0.len() - 1),
+                _ => height(c + 1),
+            };
+            let rise = left.max(right) - height(c);
+            for k in 1..self.stack {
+                if (k as f64 + 0.5) * self.l0 < rise {
+                    capable[self.first[c] + k] = true;
+                }
+            }
+        }
     }
 
     /// The cells of the columns, for [`InterfaceSpec::project`], with one value per column.

@@ -457,11 +457,17 @@ impl<S: Scheme> Mps<S> {
             self.neighbours(&xs, &mut nb)?;
             acc.stages.neighbours += tn.elapsed().as_secs_f64();
         }
+        // Which particles may carry a pressure: the pressure-solving kinds, and a membrane
+        // column's dummies that stand beside the fluid of a higher column (a steep edge).
+        let mut capable: Vec<bool> = kind.iter().map(|k| k.solves_pressure()).collect();
+        if let Some(b) = &self.interface {
+            b.side_walls(&xs, &mut capable);
+        }
         let star: Vec<(f64, f64)> = (0..n)
             .into_par_iter()
             .with_min_len(CHUNK)
             .map(|i| {
-                if !kind[i].solves_pressure() {
+                if !capable[i] {
                     return (0.0, f64::INFINITY);
                 }
                 let (mut ns, mut rmin2) = (0.0, f64::INFINITY);
@@ -492,7 +498,7 @@ impl<S: Scheme> Mps<S> {
             .into_par_iter()
             .with_min_len(CHUNK)
             .map(|i| {
-                if !kind[i].solves_pressure() {
+                if !capable[i] {
                     return false;
                 }
                 if surface || kind[i].moves_with_flow() {

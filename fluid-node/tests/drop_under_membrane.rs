@@ -5,8 +5,11 @@
 //! eta and eta_t = 0 every step). After settling, the time-mean pressure loads f_p at the wet
 //! nodes must be hydrostatic, p0 + rho g . (x, eta(x)), up to the constant p0 (the membrane's
 //! multiplier takes up the level of a sealed fluid), for gravity straight down and tilted (a
-//! slope); the loads at the dry nodes are exactly 0; no fluid particle is ever above the
-//! membrane or below the floor; the particle count is constant.
+//! slope) and reversed (a drop hanging from a ceiling); the loads at the dry nodes are exactly
+//! 0 and boundary particles away from the liquid carry no pressure; no fluid particle is ever
+//! above the membrane or below the floor; the particle count is constant. The same for a drop
+//! with near-vertical edges (slope 16 over one element), which needs the columns' side walls
+//! (without them it blows up within 20 steps).
 
 use fluid_node::node::interface_of;
 use fluid_node::{build_coupled, FluidSolver, Kind};
@@ -19,7 +22,22 @@ const L: f64 = 2.0;
 /// Settle for T_END / 2, average over the second half.
 const T_END: f64 = 10.0;
 
-fn scene(solver: &str, gravity: [f64; 2], elements: usize, spacing: f64) -> String {
+/// The parabola drop.
+fn parabola() -> String {
+    format!("max(0, {H}*(1-((x-{XC})/{R})^2))")
+}
+
+/// A drop with near-vertical edges: height H_STEEP on |x - xc| < R_STEEP, falling to 0 over
+/// one element of the 160-element membrane (slope 16, 86 degrees).
+const H_STEEP: f64 = 0.2;
+const R_STEEP: f64 = 0.4;
+fn steep() -> String {
+    // clamp(t, 0, 1) = (|t| - |t - 1| + 1) / 2 with t = (R - |x - xc|) / h
+    let t = format!("(({R_STEEP}-abs(x-{XC}))/0.0125)");
+    format!("{}*(abs({t}) - abs({t}-1) + 1)", 0.5 * H_STEEP)
+}
+
+fn scene(solver: &str, eta0: &str, gravity: [f64; 2], elements: usize, spacing: f64) -> String {
     format!(
         r#"
 [time]
@@ -30,7 +48,7 @@ solver = "dmf-surface"
 length = {L}
 elements = {elements}
 boundary = "fixed"
-eta0 = "max(0, {H}*(1-((x-{XC})/{R})^2))"
+eta0 = "{eta0}"
 [fluid]
 solver = "{solver}"
 spacing = {spacing}
@@ -65,10 +83,16 @@ struct Settled {
     volume: f64,
 }
 
-fn run(solver: &str, gravity: [f64; 2], elements: usize, spacing: f64, skip: usize) -> Settled {
-    let scene =
-        Scene::load("drop.toml", &scene(solver, gravity, elements, spacing), &[]).unwrap_or_else(|e| panic!("{e}"));
-    let spec = interface_of(&scene).unwrap().expect("coupled");
+/// Hold the membrane at eta0 for T_END; `height` scales the errors (rho |g| height); `skip`
+/// wet nodes are left out next to each contact line.
+fn run(solver: &str, eta0: &str, height: f64, gravity: [f64; 2], elements: usize, skip: usize) -> Settled {
+    let text = scene(solver, eta0, gravity, elements, 0.025);
+    let scene = Scene::load("drop.toml", &text, &[]).unwrap_or_else(|e| panic!("{e}"));
+    let mut spec = interface_of(&scene).unwrap().expect("coupled");
+    // A dry node is exactly 0, as the membrane solver gives it (the formula leaves round-off).
+    for e in spec.eta0.iter_mut().filter(|e| e.abs() < 1e-12) {
+        *e = 0.0;
+    }
     let eta = spec.eta0.clone();
     let zeros = vec![0.0; eta.len()];
     let mut f = build_coupled(&scene.fluid, scene.time.dt, Some(spec.clone())).unwrap_or_else(|e| panic!("{e}"));
@@ -81,31 +105,30 @@ fn run(solver: &str, gravity: [f64; 2], elements: usize, spacing: f64, skip: usi
     let (mut above, mut below) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
     for _ in 0..scene.steps() {
         f.set_interface(&eta, &zeros).unwrap();
-        let d = f
-            .step(scene.time.dt)
+        f.step(scene.time.dt)
             .unwrap_or_else(|e| panic!("{solver} g = {gravity:?}: {e}"));
         let p = f.particles();
-        // Pressure unknowns: the fluid and the boundary particles near it only (the Laplacian
-        // radius, plus half a spacing for the motion within the step), not the dry floor.
+        // Only boundary particles near the liquid carry a pressure (the Laplacian radius, plus
+        // half a spacing for the motion within the step), not the dry floor or membrane.
         let reach = (scene.fluid.r_e_laplacian + 0.5) * l0;
         let fluid_pos: Vec<[f64; 2]> = (0..p.len())
             .filter(|&i| p.kind[i].is_fluid())
             .map(|i| p.position[i])
             .collect();
-        let near = (0..p.len())
-            .filter(|&i| matches!(p.kind[i], Kind::Wall | Kind::Membrane))
-            .filter(|&i| {
-                fluid_pos
-                    .iter()
-                    .any(|q| (q[0] - p.position[i][0]).hypot(q[1] - p.position[i][1]) < reach)
-            })
-            .count();
-        assert!(
-            d.unknowns <= count.1 + near,
-            "{} pressure unknowns, more than the {} fluid and {near} boundary particles near it",
-            d.unknowns,
-            count.1
-        );
+        let far = (0..p.len()).filter(|&i| p.kind[i].is_boundary()).filter(|&i| {
+            !fluid_pos
+                .iter()
+                .any(|q| (q[0] - p.position[i][0]).hypot(q[1] - p.position[i][1]) < reach)
+        });
+        for i in far {
+            assert!(
+                p.pressure[i] == 0.0,
+                "{:?} particle {i} at {:?}, away from the liquid, carries the pressure {}",
+                p.kind[i],
+                p.position[i],
+                p.pressure[i]
+            );
+        }
         assert_eq!(
             (p.len(), fluid_of(f.as_ref())),
             count,
@@ -143,9 +166,9 @@ fn run(solver: &str, gravity: [f64; 2], elements: usize, spacing: f64, skip: usi
         .map(|&i| sum[i] / samples as f64 - rho * (gravity[0] * x[i] + gravity[1] * eta[i]))
         .collect();
     let p0 = diff.iter().sum::<f64>() / diff.len() as f64;
-    let err: Vec<f64> = diff.iter().map(|d| (d - p0) / (rho * g * H)).collect();
+    let err: Vec<f64> = diff.iter().map(|d| (d - p0) / (rho * g * height)).collect();
     for &i in &wet {
-        let e = (sum[i] / samples as f64 - rho * (gravity[0] * x[i] + gravity[1] * eta[i]) - p0) / (rho * g * H);
+        let e = (sum[i] / samples as f64 - rho * (gravity[0] * x[i] + gravity[1] * eta[i]) - p0) / (rho * g * height);
         let left_out = if judged.contains(&i) { "" } else { " (left out)" };
         println!("node {i:4} x = {:.4} eta = {:.4} err = {e:+.4}{left_out}", x[i], eta[i]);
     }
@@ -164,16 +187,17 @@ fn run(solver: &str, gravity: [f64; 2], elements: usize, spacing: f64, skip: usi
     }
 }
 
-fn check(solver: &str, gravity: [f64; 2]) {
-    let s = run(solver, gravity, 80, 0.025, 2);
+/// `max_bound`: the bound on the largest error (the RMS bound is 2 % throughout).
+fn check(solver: &str, eta0: &str, height: f64, gravity: [f64; 2], elements: usize, max_bound: f64) {
+    let s = run(solver, eta0, height, gravity, elements, 2);
     println!(
-        "{solver}, g = {gravity:?}: hydrostatic load error RMS {:.4}, max {:.4} rho|g|H over {} wet nodes (2 left out \
+        "{solver}, eta0 = {eta0}, {elements} elements, g = {gravity:?}: hydrostatic load error RMS {:.4}, max {:.4} rho|g|H over {} wet nodes (2 left out \
          at each contact line); fluid {} particles, area {:.5} vs membrane volume {:.5}; highest fluid particle {:.3} \
          spacings above eta, lowest {:.3} below the floor",
         s.rms, s.max, s.judged, s.fluid, s.area, s.volume, s.above, s.below
     );
     assert!(
-        s.rms < 0.02 && s.max < 0.02,
+        s.rms < 0.02 && s.max < max_bound,
         "{solver} g = {gravity:?}: RMS {} max {}",
         s.rms,
         s.max
@@ -192,10 +216,23 @@ fn check(solver: &str, gravity: [f64; 2]) {
 
 #[test]
 fn drop_at_rest_under_gravity_has_hydrostatic_loads_and_dry_nodes_carry_none() {
-    check("mps-hs-hl", [0.0, -1.0]);
+    check("mps-hs-hl", &parabola(), H, [0.0, -1.0], 80, 0.02);
 }
 
 #[test]
 fn drop_at_rest_under_tilted_gravity_has_hydrostatic_loads_and_dry_nodes_carry_none() {
-    check("mps-hs-hl", [0.3, -0.95]);
+    check("mps-hs-hl", &parabola(), H, [0.3, -0.95], 80, 0.02);
+}
+
+#[test]
+fn drop_hanging_from_a_ceiling_has_hydrostatic_loads_and_dry_nodes_carry_none() {
+    // The floor is the ceiling: gravity points away from it. Measured: RMS 1.2 %, max 2.1 %
+    // at the third node from each contact line (the loads there run high): a weaker bound on
+    // the largest error than for a drop standing on its floor.
+    check("mps-hs-hl", &parabola(), H, [0.0, 1.0], 80, 0.03);
+}
+
+#[test]
+fn drop_with_near_vertical_edges_stays_sealed_and_has_hydrostatic_loads() {
+    check("mps-hs-hl", &steep(), H_STEEP, [0.3, -0.95], 160, 0.02);
 }
