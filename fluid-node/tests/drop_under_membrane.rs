@@ -72,6 +72,9 @@ struct Settled {
     /// RMS and largest |f_p - p_hydrostatic - p0| over the judged wet nodes, in rho |g| H.
     rms: f64,
     max: f64,
+    /// The loads' noise in time: the RMS over the judged nodes of each node's standard
+    /// deviation over the averaging window, in rho |g| H (reported, not judged).
+    noise: f64,
     /// Nodes judged, and the wet nodes left out next to the contact lines.
     judged: usize,
     /// The largest height of a fluid particle above eta at its x, and depth below the floor
@@ -101,7 +104,7 @@ fn run(solver: &str, eta0: &str, height: f64, gravity: [f64; 2], elements: usize
     let l0 = f.spacing();
     let h = L / elements as f64;
     let x: Vec<f64> = (0..eta.len()).map(|i| i as f64 * h).collect();
-    let (mut sum, mut samples) = (vec![0.0; eta.len()], 0usize);
+    let (mut sum, mut sum2, mut samples) = (vec![0.0; eta.len()], vec![0.0; eta.len()], 0usize);
     let (mut above, mut below) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
     for _ in 0..scene.steps() {
         f.set_interface(&eta, &zeros).unwrap();
@@ -151,8 +154,9 @@ fn run(solver: &str, eta0: &str, height: f64, gravity: [f64; 2], elements: usize
             );
         }
         if f.time() > 0.5 * T_END {
-            for (s, v) in sum.iter_mut().zip(fp) {
+            for ((s, s2), v) in sum.iter_mut().zip(sum2.iter_mut()).zip(fp) {
                 *s += v;
+                *s2 += v * v;
             }
             samples += 1;
         }
@@ -175,7 +179,15 @@ fn run(solver: &str, eta0: &str, height: f64, gravity: [f64; 2], elements: usize
     let volume: f64 = (0..eta.len())
         .map(|i| eta[i] * if i == 0 || i == elements { 0.5 * h } else { h })
         .sum();
+    let noise = (judged
+        .iter()
+        .map(|&i| (sum2[i] / samples as f64 - (sum[i] / samples as f64).powi(2)).max(0.0))
+        .sum::<f64>()
+        / judged.len() as f64)
+        .sqrt()
+        / (rho * g * height);
     Settled {
+        noise,
         rms: (err.iter().map(|e| e * e).sum::<f64>() / err.len() as f64).sqrt(),
         max: err.iter().fold(0.0f64, |m, e| m.max(e.abs())),
         judged: judged.len(),
@@ -193,8 +205,8 @@ fn check(solver: &str, eta0: &str, height: f64, gravity: [f64; 2], elements: usi
     println!(
         "{solver}, eta0 = {eta0}, {elements} elements, g = {gravity:?}: hydrostatic load error RMS {:.4}, max {:.4} rho|g|H over {} wet nodes (2 left out \
          at each contact line); fluid {} particles, area {:.5} vs membrane volume {:.5}; highest fluid particle {:.3} \
-         spacings above eta, lowest {:.3} below the floor",
-        s.rms, s.max, s.judged, s.fluid, s.area, s.volume, s.above, s.below
+         spacings above eta, lowest {:.3} below the floor; load noise in time {:.4} rho|g|H",
+        s.rms, s.max, s.judged, s.fluid, s.area, s.volume, s.above, s.below, s.noise
     );
     assert!(
         s.rms < 0.02 && s.max < max_bound,
@@ -235,4 +247,51 @@ fn drop_hanging_from_a_ceiling_has_hydrostatic_loads_and_dry_nodes_carry_none() 
 #[test]
 fn drop_with_near_vertical_edges_stays_sealed_and_has_hydrostatic_loads() {
     check("mps-hs-hl", &steep(), H_STEEP, [0.3, -0.95], 160, 0.02);
+}
+
+/// A fixed membrane whose ends lie on the floor (rim height 0): the tank's side walls are cut
+/// down to the floor, the lids stand on the floor's corners, a dry column's membrane particle
+/// stands one spacing above the floor's wall row, and no two boundary particles are closer than
+/// a spacing (no overlap to spoil a number density).
+#[test]
+fn a_dry_membrane_on_the_floor_and_its_lids_leave_a_regular_boundary_lattice() {
+    let text = scene("mps-hs-hl", &parabola(), [0.0, -1.0], 80, 0.025);
+    let scene = Scene::load("drop.toml", &text, &[]).unwrap_or_else(|e| panic!("{e}"));
+    let spec = interface_of(&scene).unwrap().expect("coupled");
+    let f = build_coupled(&scene.fluid, scene.time.dt, Some(spec)).unwrap_or_else(|e| panic!("{e}"));
+    let (p, l0) = (f.particles(), f.spacing());
+    let boundary: Vec<usize> = (0..p.len()).filter(|&i| p.kind[i].is_boundary()).collect();
+    for &i in &boundary {
+        let [x, y] = p.position[i];
+        assert!(
+            p.kind[i] != Kind::Wall || y < 0.0,
+            "a wall particle above the floor at ({x}, {y})"
+        );
+        for &j in boundary.iter().filter(|&&j| j > i) {
+            let r = (p.position[j][0] - x).hypot(p.position[j][1] - y);
+            assert!(
+                r > 0.999 * l0,
+                "boundary particles {i} and {j} are {} spacings apart",
+                r / l0
+            );
+        }
+    }
+    let at = |x: f64, y: f64| {
+        boundary
+            .iter()
+            .find(|&&i| (p.position[i][0] - x).hypot(p.position[i][1] - y) < 1e-9)
+    };
+    // The first (dry) column: membrane particle at 0.5 l0 over the wall row at -0.5 l0.
+    let m = at(0.5 * l0, 0.5 * l0).expect("the first column's membrane particle");
+    assert_eq!(p.kind[*m], Kind::Membrane);
+    assert_eq!(at(0.5 * l0, -0.5 * l0).map(|&i| p.kind[i]), Some(Kind::Wall));
+    // The lids: dummies beyond both ends, on the floor.
+    for x in [-0.5 * l0, L + 0.5 * l0] {
+        assert_eq!(
+            at(x, 0.5 * l0).map(|&i| p.kind[i]),
+            Some(Kind::Dummy),
+            "no lid at x = {x}"
+        );
+        assert!(at(x, -0.5 * l0).is_some(), "no floor corner under the lid at x = {x}");
+    }
 }
