@@ -295,3 +295,82 @@ fn a_dry_membrane_on_the_floor_and_its_lids_leave_a_regular_boundary_lattice() {
         assert!(at(x, -0.5 * l0).is_some(), "no floor corner under the lid at x = {x}");
     }
 }
+
+/// The membrane prescribed as the parabola sliding in +x at speed U (eta_t = -U eta_x), as a
+/// drop's shape does down a slope: the contact lines move, nodes wet and dry. The fluid must
+/// follow, stay sealed, keep its particles, give exactly zero loads at the dry nodes, and
+/// travel with the shape. Sealed here means never past the membrane's particle layer (half a
+/// spacing above eta) or the floor's wall row (half a spacing below the floor): in the moving
+/// wedges at the contact lines a particle may poke a little past the interface line itself
+/// (measured: 0.014 spacings above eta, 0.009 below the floor).
+#[test]
+fn liquid_follows_a_sliding_drop_shape_and_stays_sealed() {
+    const U: f64 = 0.1;
+    const T: f64 = 3.0;
+    let text = scene("mps-hs-hl", &parabola(), [0.0, -1.0], 80, 0.025);
+    let scene = Scene::load("drop.toml", &text, &[]).unwrap_or_else(|e| panic!("{e}"));
+    let spec = interface_of(&scene).unwrap().expect("coupled");
+    let mut f = build_coupled(&scene.fluid, scene.time.dt, Some(spec.clone())).unwrap_or_else(|e| panic!("{e}"));
+    let dt = scene.time.dt;
+    let h = L / 80.0;
+    let shape = |t: f64| -> (Vec<f64>, Vec<f64>) {
+        (0..=80)
+            .map(|i| {
+                let s = (i as f64 * h - XC - U * t) / R;
+                if s.abs() < 1.0 {
+                    (H * (1.0 - s * s), 2.0 * U * H * s / R)
+                } else {
+                    (0.0, 0.0)
+                }
+            })
+            .unzip()
+    };
+    let fluid: Vec<usize> = f.particles().fluid_indices();
+    let mean_x =
+        |f: &dyn FluidSolver| fluid.iter().map(|&i| f.particles().position[i][0]).sum::<f64>() / fluid.len() as f64;
+    let (x0, count) = (mean_x(f.as_ref()), f.particles().len());
+    let l0 = f.spacing();
+    let (mut above, mut below) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+    let steps = (T / dt).round() as usize;
+    for n in 1..=steps {
+        let (eta, eta_t) = shape(n as f64 * dt);
+        f.set_interface(&eta, &eta_t).unwrap();
+        f.step(dt).unwrap_or_else(|e| panic!("{e}"));
+        let p = f.particles();
+        assert_eq!(p.len(), count);
+        assert!(fluid.iter().all(|&i| p.kind[i] == Kind::Fluid));
+        for &i in &fluid {
+            let [px, py] = p.position[i];
+            above = above.max((py - spec.interpolate(&eta, px).0) / l0);
+            below = below.max(-py / l0);
+        }
+        let (fp, fv) = f.loads();
+        for i in (0..eta.len()).filter(|&i| eta[i] <= 0.0) {
+            assert!(
+                fp[i] == 0.0 && fv[i] == 0.0,
+                "step {n}: dry node {i} has loads {} {}",
+                fp[i],
+                fv[i]
+            );
+        }
+    }
+    let moved = mean_x(f.as_ref()) - x0;
+    println!(
+        "sliding drop: the liquid's centroid moved {moved:.4} (the shape {:.4}); highest fluid particle {above:.3} \
+         spacings above eta, lowest {below:.3} below the floor",
+        U * T
+    );
+    assert!(
+        above < 0.5,
+        "a fluid particle rose {above} spacings above eta, past the membrane's particles"
+    );
+    assert!(
+        below < 0.5,
+        "a fluid particle sank {below} spacings below the floor, past its wall row"
+    );
+    assert!(
+        (moved - U * T).abs() < 0.05 * U * T,
+        "the liquid moved {moved}, the shape {}",
+        U * T
+    );
+}
