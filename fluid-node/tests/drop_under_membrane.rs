@@ -9,7 +9,8 @@
 //! 0 and boundary particles away from the liquid carry no pressure; no fluid particle is ever
 //! above the membrane or below the floor; the particle count is constant. The same for a drop
 //! with near-vertical edges (slope 16 over one element), which needs the columns' side walls
-//! (without them it blows up within 20 steps).
+//! (without them it blows up within 20 steps). Then both shapes prescribed sliding at a
+//! constant speed: the liquid follows and stays sealed while nodes wet and dry.
 
 use fluid_node::node::interface_of;
 use fluid_node::{build_coupled, FluidSolver, Kind};
@@ -21,6 +22,13 @@ const XC: f64 = 1.0;
 const L: f64 = 2.0;
 /// Settle for T_END / 2, average over the second half.
 const T_END: f64 = 10.0;
+
+/// The membrane's height over the particle column that holds x: eta at the column's centre,
+/// where the membrane's particles stand (the boundary the fluid sees is that staircase, not
+/// the interpolant between column centres, which differ by a few spacings on a steep edge).
+fn column_eta(spec: &fluid_node::interface::InterfaceSpec, eta: &[f64], l0: f64, x: f64) -> f64 {
+    spec.interpolate(eta, ((x / l0).floor() + 0.5) * l0).0
+}
 
 /// The parabola drop.
 fn parabola() -> String {
@@ -140,7 +148,7 @@ fn run(solver: &str, eta0: &str, height: f64, gravity: [f64; 2], elements: usize
         );
         for i in (0..p.len()).filter(|&i| p.kind[i] == Kind::Fluid) {
             let [px, py] = p.position[i];
-            above = above.max((py - spec.interpolate(&eta, px).0) / l0);
+            above = above.max((py - column_eta(&spec, &eta, l0, px)) / l0);
             below = below.max(-py / l0);
         }
         let (fp, fv) = f.loads();
@@ -296,32 +304,28 @@ fn a_dry_membrane_on_the_floor_and_its_lids_leave_a_regular_boundary_lattice() {
     }
 }
 
-/// The membrane prescribed as the parabola sliding in +x at speed U (eta_t = -U eta_x), as a
-/// drop's shape does down a slope: the contact lines move, nodes wet and dry. The fluid must
+/// The membrane prescribed as a drop's shape sliding in +x at speed U (eta_t = -U eta_x), as
+/// a drop does down a slope: the contact lines move, nodes wet and dry. The fluid must
 /// follow, stay sealed, keep its particles, give exactly zero loads at the dry nodes, and
-/// travel with the shape. Sealed here means never past the membrane's particle layer (half a
-/// spacing above eta) or the floor's wall row (half a spacing below the floor): in the moving
-/// wedges at the contact lines a particle may poke a little past the interface line itself
-/// (measured: 0.014 spacings above eta, 0.009 below the floor).
-#[test]
-fn liquid_follows_a_sliding_drop_shape_and_stays_sealed() {
+/// travel with the shape. Sealed here means never above the membrane particle of its column
+/// (half a spacing above eta at the column's centre) or below the floor's wall row (half a
+/// spacing below the floor): in the moving wedges at the contact lines a particle may poke a
+/// little past the interface line itself (measured: see the tests). `shape(x - xc - U t)` is
+/// (eta, eta_x).
+fn slide(solver: &str, eta0: &str, gravity: [f64; 2], elements: usize, shape: impl Fn(f64) -> (f64, f64)) {
     const U: f64 = 0.1;
     const T: f64 = 3.0;
-    let text = scene("mps-hs-hl", &parabola(), [0.0, -1.0], 80, 0.025);
+    let text = scene(solver, eta0, gravity, elements, 0.025);
     let scene = Scene::load("drop.toml", &text, &[]).unwrap_or_else(|e| panic!("{e}"));
     let spec = interface_of(&scene).unwrap().expect("coupled");
     let mut f = build_coupled(&scene.fluid, scene.time.dt, Some(spec.clone())).unwrap_or_else(|e| panic!("{e}"));
     let dt = scene.time.dt;
-    let h = L / 80.0;
-    let shape = |t: f64| -> (Vec<f64>, Vec<f64>) {
-        (0..=80)
+    let h = L / elements as f64;
+    let at = |t: f64| -> (Vec<f64>, Vec<f64>) {
+        (0..=elements)
             .map(|i| {
-                let s = (i as f64 * h - XC - U * t) / R;
-                if s.abs() < 1.0 {
-                    (H * (1.0 - s * s), 2.0 * U * H * s / R)
-                } else {
-                    (0.0, 0.0)
-                }
+                let (eta, slope) = shape(i as f64 * h - XC - U * t);
+                (eta, -U * slope)
             })
             .unzip()
     };
@@ -333,7 +337,7 @@ fn liquid_follows_a_sliding_drop_shape_and_stays_sealed() {
     let (mut above, mut below) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
     let steps = (T / dt).round() as usize;
     for n in 1..=steps {
-        let (eta, eta_t) = shape(n as f64 * dt);
+        let (eta, eta_t) = at(n as f64 * dt);
         f.set_interface(&eta, &eta_t).unwrap();
         f.step(dt).unwrap_or_else(|e| panic!("{e}"));
         let p = f.particles();
@@ -341,7 +345,7 @@ fn liquid_follows_a_sliding_drop_shape_and_stays_sealed() {
         assert!(fluid.iter().all(|&i| p.kind[i] == Kind::Fluid));
         for &i in &fluid {
             let [px, py] = p.position[i];
-            above = above.max((py - spec.interpolate(&eta, px).0) / l0);
+            above = above.max((py - column_eta(&spec, &eta, l0, px)) / l0);
             below = below.max(-py / l0);
         }
         let (fp, fv) = f.loads();
@@ -356,8 +360,8 @@ fn liquid_follows_a_sliding_drop_shape_and_stays_sealed() {
     }
     let moved = mean_x(f.as_ref()) - x0;
     println!(
-        "sliding drop: the liquid's centroid moved {moved:.4} (the shape {:.4}); highest fluid particle {above:.3} \
-         spacings above eta, lowest {below:.3} below the floor",
+        "sliding {eta0}, g = {gravity:?}: the liquid's centroid moved {moved:.4} (the shape {:.4}); highest fluid \
+         particle {above:.3} spacings above its column's eta, lowest {below:.3} below the floor",
         U * T
     );
     assert!(
@@ -373,4 +377,34 @@ fn liquid_follows_a_sliding_drop_shape_and_stays_sealed() {
         "the liquid moved {moved}, the shape {}",
         U * T
     );
+}
+
+/// Measured: centroid 0.298 of 0.3; highest particle 0.14 spacings above its column's eta
+/// (a column is one spacing wide on a slope of up to 1.2), lowest 0.009 below the floor.
+#[test]
+fn liquid_follows_a_sliding_drop_shape_and_stays_sealed() {
+    slide("mps-hs-hl", &parabola(), [0.0, -1.0], 80, |d| {
+        let s = d / R;
+        if s.abs() < 1.0 {
+            (H * (1.0 - s * s), -2.0 * H * s / R)
+        } else {
+            (0.0, 0.0)
+        }
+    });
+}
+
+/// Measured: centroid 0.2995 of 0.3; highest particle 0.017 spacings below its column's eta,
+/// lowest 0.14 above the floor. Tilted gravity presses the liquid into the front edge.
+#[test]
+fn liquid_follows_a_sliding_drop_with_near_vertical_edges_and_stays_sealed() {
+    slide("mps-hs-hl", &steep(), [0.3, -0.95], 160, |d| {
+        let q = (R_STEEP - d.abs()) / 0.0125;
+        if q <= 0.0 {
+            (0.0, 0.0)
+        } else if q >= 1.0 {
+            (H_STEEP, 0.0)
+        } else {
+            (H_STEEP * q, -H_STEEP / 0.0125 * d.signum())
+        }
+    });
 }
