@@ -127,11 +127,17 @@ impl MembraneBoundary {
     /// Where eta rises by S between neighbouring columns (a drop's edge, up to a vertical
     /// one), the lower column's stack stands beside the higher column's fluid: a stack of
     /// `layers` would leave that fluid a side open above it, and a thin neighbourhood. So each
-    /// column carries ceil(2 S_max / l0) more dummies on top (S_max the steepest step of eta0;
-    /// twice, for the shape to steepen), which change nothing where the membrane is flat: they
-    /// stand beyond the Laplacian radius of the fluid. The ones beside fluid carry a pressure
-    /// (see [`MembraneBoundary::side_walls`]).
-    pub fn build(spec: InterfaceSpec, l0: f64, layers: usize, p: &mut Particles) -> MembraneBoundary {
+    /// column carries ceil(rise) more dummies on top, `rise` in spacings (`fluid.membrane_rise`;
+    /// None: twice the steepest step of eta0, for the shape to steepen), which change nothing
+    /// where the membrane is flat: they stand beyond the Laplacian radius of the fluid. The
+    /// ones beside fluid carry a pressure (see [`MembraneBoundary::side_walls`]).
+    pub fn build(
+        spec: InterfaceSpec,
+        l0: f64,
+        layers: usize,
+        rise: Option<f64>,
+        p: &mut Particles,
+    ) -> MembraneBoundary {
         let length = spec.length;
         let count = (length / l0).round() as usize;
         let columns: Vec<f64> = (0..count).map(|c| (c as f64 + 0.5) * l0).collect();
@@ -165,7 +171,8 @@ impl MembraneBoundary {
             (true, Some(a), Some(b)) => (a - b).abs(),
             _ => 0.0,
         };
-        let stack = layers + (2.0 * steepest.max(wrap) / l0 - 1e-6).ceil().max(0.0) as usize;
+        let rise = rise.unwrap_or(2.0 * steepest.max(wrap) / l0);
+        let stack = layers + (rise - 1e-6).ceil().max(0.0) as usize;
         let mut first = Vec::with_capacity(count);
         for &x in &columns {
             first.push(p.len());
@@ -256,6 +263,28 @@ impl MembraneBoundary {
         }
     }
 
+    /// The boundary thickness in spacings (a wall's layers).
+    pub fn layers(&self) -> usize {
+        self.layers
+    }
+
+    /// The steepest rise of `eta` between neighbouring columns, in spacings, if it is more than
+    /// the columns are built for (stack - 1 spacings: beyond it a higher column's fluid has
+    /// nothing beside it above the lower column's top particle), with the two columns' x.
+    pub fn too_steep(&self, eta: &[f64]) -> Option<(f64, f64, f64)> {
+        let n = self.columns.len();
+        let h: Vec<f64> = self.columns.iter().map(|&x| self.spec.interpolate(eta, x).0).collect();
+        let pairs = (0..n - 1)
+            .map(|c| (c, c + 1))
+            .chain(self.spec.periodic.then_some((n - 1, 0)));
+        let limit = (self.stack as f64 - 1.0) * self.l0;
+        pairs
+            .map(|(a, b)| ((h[a] - h[b]).abs(), a, b))
+            .filter(|&(r, ..)| r > limit * (1.0 + 1e-9))
+            .max_by(|x, y| x.0.total_cmp(&y.0))
+            .map(|(r, a, b)| (r / self.l0, self.columns[a], self.columns[b]))
+    }
+
     /// The cells of the columns, for [`InterfaceSpec::project`], with one value per column.
     pub fn cells(&self, values: &[f64]) -> Vec<(f64, f64, f64)> {
         let h = 0.5 * self.l0;
@@ -333,7 +362,7 @@ mod tests {
         p.push(Kind::Fluid, [0.5, 0.5], [0.0, 0.0]);
         p.push_boundary(Kind::Wall, [-0.05, 0.95], [0.0, 0.0], [1.0, 0.0], 0.05);
         p.push_boundary(Kind::Wall, [-0.05, 1.05], [0.0, 0.0], [1.0, 0.0], 0.05); // above the rim: cut
-        let b = MembraneBoundary::build(spec(false, 4), 0.1, 3, &mut p);
+        let b = MembraneBoundary::build(spec(false, 4), 0.1, 3, None, &mut p);
         assert_eq!(b.columns.len(), 20);
         assert_eq!(p.count(Kind::Wall), 1);
         assert_eq!(p.count(Kind::Membrane), 20);

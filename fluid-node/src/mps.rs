@@ -238,8 +238,15 @@ impl<S: Scheme> Mps<S> {
         }
         let params = Params::from_section(section, interface.is_some());
         let reference = Reference::new(params.l0, params.re, params.re_lap);
-        let interface =
-            interface.map(|spec| MembraneBoundary::build(spec, params.l0, section.boundary_layers(), &mut g.particles));
+        let interface = interface.map(|spec| {
+            MembraneBoundary::build(
+                spec,
+                params.l0,
+                section.boundary_layers(),
+                section.membrane_rise,
+                &mut g.particles,
+            )
+        });
         let loads = match &interface {
             Some(b) => [vec![0.0; b.spec.nodes()], vec![0.0; b.spec.nodes()]],
             None => [Vec::new(), Vec::new()],
@@ -917,6 +924,14 @@ impl<S: Scheme> FluidSolver for Mps<S> {
                     i as f64 * b.spec.length / b.spec.elements as f64
                 )));
             }
+        }
+        if let Some((rise, a, c)) = b.too_steep(eta) {
+            return Err(FluidError::Invalid(format!(
+                "step {step}: the membrane rises by {rise:.2} spacings between the particle columns at x = {a:.6} and \
+                 x = {c:.6}, more than the {} its columns were built for; set fluid.membrane_rise to at least {:.0}",
+                b.stack - 1,
+                (rise - b.layers() as f64 + 1.0 - 1e-6).ceil()
+            )));
         }
         self.boundary_end = b.place(eta, eta_t);
         self.eta_end = eta.to_vec();

@@ -287,3 +287,53 @@ fn a_block_under_the_membrane_that_holds_no_fluid_is_rejected() {
         &["under_membrane", "no lattice point", "membrane.eta0"],
     );
 }
+
+#[test]
+fn a_bad_membrane_rise_is_rejected() {
+    let text = format!("{DROP}[[fluid.blocks]]\nx = [0.0, 2.0]\ny = [0.0, 0.3]\nunder_membrane = true\n");
+    expect(
+        &format!("{text}").replace("gravity = [0.0, -1.0]", "gravity = [0.0, -1.0]\nmembrane_rise = -1"),
+        "fluid.membrane_rise",
+        &["spacings", "-1"],
+    );
+    let alone = format!("{BASE}membrane_rise = 4\n{TANK}{}", block([0.0, 0.2], [0.0, 0.1]));
+    expect(&alone, "fluid.membrane_rise", &["no membrane"]);
+}
+
+/// A membrane that steepens past what its particle columns were built for stops the step
+/// with an error naming the key that builds taller columns, and that key lets it through.
+#[test]
+fn a_membrane_steeper_than_its_columns_is_an_error_naming_membrane_rise() {
+    let base = format!("{DROP}[[fluid.blocks]]\nx = [0.0, 2.0]\ny = [0.0, 0.3]\nunder_membrane = true\n");
+    // The parabola's steepest column step is 1.14 spacings: columns for 2.28 (3 more dummies,
+    // a rise of 5 spacings at most).
+    // A jump of 12 spacings over one element: two column steps of 6.
+    let steep: Vec<f64> = (0..=80)
+        .map(|i| if (30..50).contains(&i) { 0.3 } else { 0.0 })
+        .collect();
+    let zeros = vec![0.0; 81];
+    for (rise, ok) in [(None, false), (Some(8.0), true)] {
+        let text = match rise {
+            Some(r) => base.replace(
+                "gravity = [0.0, -1.0]",
+                &format!("gravity = [0.0, -1.0]\nmembrane_rise = {r}"),
+            ),
+            None => base.clone(),
+        };
+        let scene = load(&text).unwrap_or_else(|e| panic!("{e}"));
+        let spec = fluid_node::node::interface_of(&scene).unwrap().expect("coupled");
+        let mut f = fluid_node::build_coupled(&scene.fluid, scene.time.dt, Some(spec)).unwrap();
+        match f.set_interface(&steep, &zeros) {
+            Ok(()) => assert!(ok, "a rise of 6 spacings passed columns built for 5"),
+            Err(e) => {
+                println!("{e}");
+                assert!(!ok, "{e}");
+                let msg = e.to_string();
+                assert!(
+                    msg.contains("fluid.membrane_rise") && msg.contains("6.00 spacings"),
+                    "{msg}"
+                );
+            }
+        }
+    }
+}

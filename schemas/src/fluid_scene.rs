@@ -114,6 +114,14 @@ pub struct FluidSection {
     /// paths go out on `/fluid/marked` with every particle snapshot. Default: none.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub marked_x: Option<f64>,
+    /// A fluid under a membrane: the largest rise of the membrane between neighbouring
+    /// particle columns (a drop's steep edge) that the columns' particles are built for, in
+    /// spacings. Each column gets ceil(membrane_rise) dummies more than a wall's layers, so
+    /// that a lower column's particles stand beside a higher column's fluid; a step that rises
+    /// by more than membrane_rise + layers - 1 spacings stops the run with an error naming this
+    /// key. Default: twice the steepest rise of eta0.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub membrane_rise: Option<f64>,
 }
 
 /// A rigid rod hanging from a hinge on the membrane, free only to rotate about it (the hinge
@@ -223,6 +231,7 @@ impl Default for FluidSection {
             valves: Vec::new(),
             flux_section: None,
             marked_x: None,
+            membrane_rise: None,
         }
     }
 }
@@ -555,6 +564,14 @@ impl FluidSection {
             return err("fluid.courant", format!("must lie in (0, 1], got {}", self.courant));
         }
         non_negative("fluid.compressibility", self.compressibility)?;
+        if let Some(r) = self.membrane_rise {
+            if !(r.is_finite() && (0.0..=1000.0).contains(&r)) {
+                return err(
+                    "fluid.membrane_rise",
+                    format!("is in spacings and must lie in [0, 1000], got {r}"),
+                );
+            }
+        }
         if !(self.relaxation > 0.0 && self.relaxation <= 1.0) {
             return err(
                 "fluid.relaxation",

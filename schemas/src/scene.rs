@@ -375,6 +375,11 @@ impl Scene {
                 "fluid.valves",
                 "valves hang from the membrane, and the scene has none".into(),
             );
+        } else if self.has_fluid() && self.fluid.membrane_rise.is_some() {
+            return err(
+                "fluid.membrane_rise",
+                "sizes the membrane's particle columns, and the scene has no membrane".into(),
+            );
         } else if let Some(i) = self.fluid.blocks.iter().position(|b| b.under_membrane) {
             if self.has_fluid() {
                 return err(
