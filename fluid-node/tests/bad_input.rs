@@ -292,7 +292,7 @@ fn a_block_under_the_membrane_that_holds_no_fluid_is_rejected() {
 fn a_bad_membrane_rise_is_rejected() {
     let text = format!("{DROP}[[fluid.blocks]]\nx = [0.0, 2.0]\ny = [0.0, 0.3]\nunder_membrane = true\n");
     expect(
-        &format!("{text}").replace("gravity = [0.0, -1.0]", "gravity = [0.0, -1.0]\nmembrane_rise = -1"),
+        &text.replace("gravity = [0.0, -1.0]", "gravity = [0.0, -1.0]\nmembrane_rise = -1"),
         "fluid.membrane_rise",
         &["spacings", "-1"],
     );
