@@ -8,6 +8,7 @@
 //! [[fluid.blocks]]          # fluid rectangles, filled on the lattice
 //! x = [0.0, 0.1]
 //! y = [0.0, 0.2]
+//! # under_membrane = true   # coupled: only the points under the membrane's eta0 (a drop)
 //! [[fluid.walls]]           # a tank: floor and two side walls, open top
 //! box = [0.0, 0.6, 0.0, 0.3]
 //! [[fluid.walls]]           # or any polyline; the solid is on its right-hand side
@@ -99,7 +100,8 @@ pub struct FluidSection {
     pub density_weight: f64,
     /// The particle-collision step that keeps particles apart.
     pub collision: CollisionSection,
-    /// Fluid rectangles.
+    /// Fluid rectangles (a coupled one may be cut to the region under the membrane's eta0:
+    /// `under_membrane = true`).
     pub blocks: Vec<FluidBlock>,
     /// Walls: `{ box = [x0, x1, y0, y1] }` (floor and two side walls, open top) or
     /// `{ polyline = [[x, y], ...] }` (the solid is on the right when walking along it).
