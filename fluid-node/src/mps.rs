@@ -18,7 +18,10 @@
 //! 4. number density n* at x* (the lists are rebuilt if a particle moved more than half the
 //!    skin); pressure-carrying particles (fluid, wall) with n* < beta n0 are on the free
 //!    surface and get p = 0 (Dirichlet), unless `fluid.free_surface` is off (a fluid enclosed by
-//!    a membrane); dummies carry no pressure;
+//!    a membrane); dummies carry no pressure, except a membrane column's dummies beside a
+//!    higher column's fluid (steep edges, [`MembraneBoundary::side_walls`]); in a sealed fluid a
+//!    boundary particle carries a pressure only with fluid within the Laplacian radius (not a
+//!    dry floor or membrane);
 //! 5. the pressure equation A p = b with A = -<Lap> + rho alpha / h^2 (Ikeda's compressibility,
 //!    `fluid.compressibility`), a symmetric M-matrix, solved by conjugate gradients from the
 //!    last pressure with IC(0) (unknowns in nested-dissection order for a parallel IC(0)),
