@@ -226,3 +226,114 @@ fn other_mistakes_are_named() {
     let e = load(&format!("{BASE}spacingg = 1.0\n{good}{TANK}")).unwrap_err();
     assert!(e.problem.contains("spacingg"), "{e}");
 }
+
+/// A drop on a floor under a membrane, filled by an `under_membrane` block.
+const DROP: &str = r#"
+[time]
+dt = 1e-3
+t_end = 0.1
+[membrane]
+solver = "dmf-surface"
+length = 2.0
+elements = 80
+eta0 = "max(0, 0.3*(1-((x-1)/0.5)^2))"
+[fluid]
+solver = "mps"
+spacing = 0.025
+rho = 1.0
+gravity = [0.0, -1.0]
+[[fluid.walls]]
+box = [0.0, 2.0, 0.0, 0.5]
+"#;
+
+#[test]
+fn a_block_under_the_membrane_loads_and_fills_only_under_eta0() {
+    let text = format!("{DROP}[[fluid.blocks]]\nx = [0.0, 2.0]\ny = [0.0, 0.3]\nunder_membrane = true\n");
+    let scene = load(&text).unwrap_or_else(|e| panic!("{e}"));
+    let spec = fluid_node::node::interface_of(&scene).unwrap().expect("coupled");
+    let f = fluid_node::build_coupled(&scene.fluid, scene.time.dt, Some(spec.clone())).unwrap();
+    let p = f.particles();
+    let fluid: Vec<[f64; 2]> = (0..p.len())
+        .filter(|&i| p.kind[i].is_fluid())
+        .map(|i| p.position[i])
+        .collect();
+    // Per column the lattice points with their centre under eta0: round(eta0 / l0) of them.
+    let l0 = 0.025;
+    let expected: usize = (0..80)
+        .map(|c| {
+            let x = (c as f64 + 0.5) * l0;
+            (spec.interpolate(&spec.eta0, x).0 / l0).round() as usize
+        })
+        .sum();
+    assert_eq!(fluid.len(), expected);
+    assert!(fluid
+        .iter()
+        .all(|q| q[1] > 0.0 && q[1] < spec.interpolate(&spec.eta0, q[0]).0));
+}
+
+#[test]
+fn a_block_under_the_membrane_without_a_membrane_is_rejected() {
+    let text = format!("{BASE}{TANK}[[fluid.blocks]]\nx = [0.0, 0.2]\ny = [0.0, 0.1]\nunder_membrane = true\n");
+    expect(&text, "fluid.blocks[0].under_membrane", &["no membrane"]);
+}
+
+#[test]
+fn a_block_under_the_membrane_that_holds_no_fluid_is_rejected() {
+    // The box lies beside the drop, where eta0 = 0.
+    let text = format!("{DROP}[[fluid.blocks]]\nx = [1.6, 2.0]\ny = [0.0, 0.3]\nunder_membrane = true\n");
+    expect(
+        &text,
+        "fluid.blocks[0]",
+        &["under_membrane", "no lattice point", "membrane.eta0"],
+    );
+}
+
+#[test]
+fn a_bad_membrane_rise_is_rejected() {
+    let text = format!("{DROP}[[fluid.blocks]]\nx = [0.0, 2.0]\ny = [0.0, 0.3]\nunder_membrane = true\n");
+    expect(
+        &text.replace("gravity = [0.0, -1.0]", "gravity = [0.0, -1.0]\nmembrane_rise = -1"),
+        "fluid.membrane_rise",
+        &["spacings", "-1"],
+    );
+    let alone = format!("{BASE}membrane_rise = 4\n{TANK}{}", block([0.0, 0.2], [0.0, 0.1]));
+    expect(&alone, "fluid.membrane_rise", &["no membrane"]);
+}
+
+/// A membrane that steepens past what its particle columns were built for stops the step
+/// with an error naming the key that builds taller columns, and that key lets it through.
+#[test]
+fn a_membrane_steeper_than_its_columns_is_an_error_naming_membrane_rise() {
+    let base = format!("{DROP}[[fluid.blocks]]\nx = [0.0, 2.0]\ny = [0.0, 0.3]\nunder_membrane = true\n");
+    // The parabola's steepest column step is 1.14 spacings: columns for 2.28 (3 more dummies,
+    // a rise of 5 spacings at most).
+    // A jump of 12 spacings over one element: two column steps of 6.
+    let steep: Vec<f64> = (0..=80)
+        .map(|i| if (30..50).contains(&i) { 0.3 } else { 0.0 })
+        .collect();
+    let zeros = vec![0.0; 81];
+    for (rise, ok) in [(None, false), (Some(8.0), true)] {
+        let text = match rise {
+            Some(r) => base.replace(
+                "gravity = [0.0, -1.0]",
+                &format!("gravity = [0.0, -1.0]\nmembrane_rise = {r}"),
+            ),
+            None => base.clone(),
+        };
+        let scene = load(&text).unwrap_or_else(|e| panic!("{e}"));
+        let spec = fluid_node::node::interface_of(&scene).unwrap().expect("coupled");
+        let mut f = fluid_node::build_coupled(&scene.fluid, scene.time.dt, Some(spec)).unwrap();
+        match f.set_interface(&steep, &zeros) {
+            Ok(()) => assert!(ok, "a rise of 6 spacings passed columns built for 5"),
+            Err(e) => {
+                println!("{e}");
+                assert!(!ok, "{e}");
+                let msg = e.to_string();
+                assert!(
+                    msg.contains("fluid.membrane_rise") && msg.contains("6.00 spacings"),
+                    "{msg}"
+                );
+            }
+        }
+    }
+}

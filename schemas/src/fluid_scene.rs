@@ -8,6 +8,7 @@
 //! [[fluid.blocks]]          # fluid rectangles, filled on the lattice
 //! x = [0.0, 0.1]
 //! y = [0.0, 0.2]
+//! # under_membrane = true   # coupled: only the points under the membrane's eta0 (a drop)
 //! [[fluid.walls]]           # a tank: floor and two side walls, open top
 //! box = [0.0, 0.6, 0.0, 0.3]
 //! [[fluid.walls]]           # or any polyline; the solid is on its right-hand side
@@ -99,7 +100,8 @@ pub struct FluidSection {
     pub density_weight: f64,
     /// The particle-collision step that keeps particles apart.
     pub collision: CollisionSection,
-    /// Fluid rectangles.
+    /// Fluid rectangles (a coupled one may be cut to the region under the membrane's eta0:
+    /// `under_membrane = true`).
     pub blocks: Vec<FluidBlock>,
     /// Walls: `{ box = [x0, x1, y0, y1] }` (floor and two side walls, open top) or
     /// `{ polyline = [[x, y], ...] }` (the solid is on the right when walking along it).
@@ -114,6 +116,14 @@ pub struct FluidSection {
     /// paths go out on `/fluid/marked` with every particle snapshot. Default: none.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub marked_x: Option<f64>,
+    /// A fluid under a membrane: the largest rise of the membrane between neighbouring
+    /// particle columns (a drop's steep edge) that the columns' particles are built for, in
+    /// spacings. Each column gets ceil(membrane_rise) dummies more than a wall's layers, so
+    /// that a lower column's particles stand beside a higher column's fluid; a step that rises
+    /// by more than membrane_rise + layers - 1 spacings stops the run with an error naming this
+    /// key. Default: twice the steepest rise of eta0.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub membrane_rise: Option<f64>,
 }
 
 /// A rigid rod hanging from a hinge on the membrane, free only to rotate about it (the hinge
@@ -176,6 +186,13 @@ pub struct FluidBlock {
     /// Initial velocity of the block's particles. Default `[0, 0]`.
     #[serde(default)]
     pub velocity: [f64; 2],
+    /// Only the lattice points of the box whose centre lies under the membrane's initial
+    /// shape, y < eta0(x), are fluid (a coupled scene only): a drop's shape is filled without
+    /// describing it as rectangles. The centre rule (rather than the whole cell under eta0)
+    /// makes the fluid's area match the membrane's volume to within half a cell per column
+    /// instead of falling short by half a cell per column. Default false.
+    #[serde(default)]
+    pub under_membrane: bool,
 }
 
 /// One wall: exactly one of `box` and `polyline`.
@@ -216,6 +233,7 @@ impl Default for FluidSection {
             valves: Vec::new(),
             flux_section: None,
             marked_x: None,
+            membrane_rise: None,
         }
     }
 }
@@ -548,6 +566,14 @@ impl FluidSection {
             return err("fluid.courant", format!("must lie in (0, 1], got {}", self.courant));
         }
         non_negative("fluid.compressibility", self.compressibility)?;
+        if let Some(r) = self.membrane_rise {
+            if !(r.is_finite() && (0.0..=1000.0).contains(&r)) {
+                return err(
+                    "fluid.membrane_rise",
+                    format!("is in spacings and must lie in [0, 1000], got {r}"),
+                );
+            }
+        }
         if !(self.relaxation > 0.0 && self.relaxation <= 1.0) {
             return err(
                 "fluid.relaxation",
