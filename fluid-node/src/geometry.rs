@@ -19,6 +19,40 @@ pub struct Geometry {
     pub dummies: usize,
 }
 
+/// An `under_membrane` block's lattice points: of those whose centre lies under y = eta0(x),
+/// the deepest, as many as the block's area under eta0 holds particles (rounded). Counting
+/// every centre under a curved eta0 overfills it by about a row's worth at a drop's edges
+/// (+1.3 % for a parabola drop twenty spacings wide), and the membrane, which keeps its own
+/// volume, would then squeeze a liquid that cannot be squeezed.
+fn under_membrane(section: &FluidSection, b: &schemas::fluid_scene::FluidBlock, eta: &dyn Fn(f64) -> f64) -> Vec<[f64; 2]> {
+    let l0 = section.spacing;
+    // The block's area under eta0 by the midpoint rule on sixteen samples per spacing.
+    let samples = (16.0 * (b.x[1] - b.x[0]) / l0).ceil().max(1.0) as usize;
+    let dx = (b.x[1] - b.x[0]) / samples as f64;
+    let area: f64 = (0..samples)
+        .map(|k| (eta(b.x[0] + (k as f64 + 0.5) * dx).clamp(b.y[0], b.y[1]) - b.y[0]) * dx)
+        .sum();
+    let mut under: Vec<([f64; 2], f64)> = section
+        .block_points(b)
+        .into_iter()
+        .map(|p| (p, eta(p[0]) - p[1]))
+        .filter(|&(_, depth)| depth > 0.0)
+        .collect();
+    // Deepest first; among equally deep points (a flat top) the outermost go first, since the
+    // overfill is at the edges; then lattice order, so the choice is deterministic.
+    let xc = under.iter().map(|(p, _)| p[0]).sum::<f64>() / under.len().max(1) as f64;
+    under.sort_by(|a, b| {
+        b.1.total_cmp(&a.1)
+            .then((a.0[0] - xc).abs().total_cmp(&(b.0[0] - xc).abs()))
+            .then(a.0[1].total_cmp(&b.0[1]))
+            .then(a.0[0].total_cmp(&b.0[0]))
+    });
+    under.truncate((area / (l0 * l0)).round() as usize);
+    let mut points: Vec<[f64; 2]> = under.into_iter().map(|(p, _)| p).collect();
+    points.sort_by(|a, b| a[1].total_cmp(&b[1]).then(a[0].total_cmp(&b[0])));
+    points
+}
+
 /// Build the particles of a (validated) section: fluid first (block by block, row by row),
 /// then the boundary particles in lattice order. `ceiling` is the membrane's initial shape
 /// y = eta0(x), which bounds the blocks marked `under_membrane` (a point is fluid if its
@@ -40,10 +74,12 @@ pub fn build(section: &FluidSection, ceiling: Option<&dyn Fn(f64) -> f64>) -> Ge
     let mut particles = Particles::default();
     let mut fluid_cells = BTreeSet::new();
     for b in &section.blocks {
-        for p in section.block_points(b) {
-            if b.under_membrane && !ceiling.is_some_and(|eta| p[1] < eta(p[0])) {
-                continue;
-            }
+        let points = match (b.under_membrane, ceiling) {
+            (false, _) => section.block_points(b),
+            (true, None) => Vec::new(),
+            (true, Some(eta)) => under_membrane(section, b, eta),
+        };
+        for p in points {
             let c = index(p);
             if fluid_cells.insert(c) {
                 particles.push(Kind::Fluid, at(c), b.velocity);

@@ -408,3 +408,27 @@ fn liquid_follows_a_sliding_drop_with_near_vertical_edges_and_stays_sealed() {
         }
     });
 }
+
+/// The liquid's area (particles times spacing squared) is the membrane's volume to within half
+/// a particle: the membrane keeps its volume, the liquid cannot be squeezed, so they must agree
+/// from the start (every centre under a curved eta0 would be about 1.5 % more).
+#[test]
+fn the_liquid_under_a_drop_membrane_has_the_membrane_volume() {
+    for eta0 in [parabola(), steep()] {
+        let text = scene("mps-hs-hl", &eta0, [0.0, -1.0], 160, 0.025);
+        let scene = Scene::load("drop.toml", &text, &[]).unwrap_or_else(|e| panic!("{e}"));
+        let spec = interface_of(&scene).unwrap().expect("coupled");
+        let hx = L / 160.0;
+        let n = spec.eta0.len();
+        let volume: f64 = (0..n)
+            .map(|i| if i == 0 || i + 1 == n { 0.5 } else { 1.0 } * hx * spec.eta0[i])
+            .sum();
+        let f = build_coupled(&scene.fluid, scene.time.dt, Some(spec)).unwrap_or_else(|e| panic!("{e}"));
+        let l0 = f.spacing();
+        let area = f.particles().kind.iter().filter(|k| k.is_fluid()).count() as f64 * l0 * l0;
+        assert!(
+            (area - volume).abs() <= 0.5 * l0 * l0 + 1e-3 * volume,
+            "{eta0}: liquid area {area}, membrane volume {volume}"
+        );
+    }
+}
