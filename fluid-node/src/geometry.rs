@@ -24,7 +24,11 @@ pub struct Geometry {
 /// every centre under a curved eta0 overfills it by about a row's worth at a drop's edges
 /// (+1.3 % for a parabola drop twenty spacings wide), and the membrane, which keeps its own
 /// volume, would then squeeze a liquid that cannot be squeezed.
-fn under_membrane(section: &FluidSection, b: &schemas::fluid_scene::FluidBlock, eta: &dyn Fn(f64) -> f64) -> Vec<[f64; 2]> {
+fn under_membrane(
+    section: &FluidSection,
+    b: &schemas::fluid_scene::FluidBlock,
+    eta: &dyn Fn(f64) -> f64,
+) -> Vec<[f64; 2]> {
     let l0 = section.spacing;
     // The block's area under eta0 by the midpoint rule on sixteen samples per spacing.
     let samples = (16.0 * (b.x[1] - b.x[0]) / l0).ceil().max(1.0) as usize;

@@ -146,7 +146,8 @@ pub fn settle_drop(
     let area = |eta: &[f64]| eta.iter().sum::<f64>() * hx;
     let v0 = area(&drop.history().eta);
     let mut energy = drop.energy();
-    let (mut drift, mut min_eta, mut residual, mut rise, mut iterations) = (0.0_f64, f64::INFINITY, 0.0_f64, 0.0_f64, 0);
+    let (mut drift, mut min_eta, mut residual, mut rise, mut iterations) =
+        (0.0_f64, f64::INFINITY, 0.0_f64, 0.0_f64, 0);
     let start = Instant::now();
     for _ in 0..STEPS {
         let r = drop.step(&zero)?;

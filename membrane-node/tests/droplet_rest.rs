@@ -17,7 +17,12 @@ fn settle(theta: f64, start: f64, elements: usize, eps_elements: f64) -> DropSet
 }
 
 /// (Young's angle, a start flatter than it, a start steeper than it), degrees.
-const ANGLES: [(f64, f64, f64); 4] = [(20.0, 10.0, 40.0), (45.0, 25.0, 80.0), (60.0, 30.0, 85.0), (90.0, 60.0, 89.0)];
+const ANGLES: [(f64, f64, f64); 4] = [
+    (20.0, 10.0, 40.0),
+    (45.0, 25.0, 80.0),
+    (60.0, 30.0, 85.0),
+    (90.0, 60.0, 89.0),
+];
 
 #[test]
 fn a_drop_without_gravity_settles_to_youngs_parabola_from_either_side() {

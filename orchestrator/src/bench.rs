@@ -185,20 +185,29 @@ pub fn droplet() -> Result<String, String> {
     }
     let _ = writeln!(
         out,
-        "\nsliding drop (droplet-slope: V = 0.3, theta = 60, hydrostatic liquid), speed from the centroid over t in [4, 8]"
+        "\nsliding drop (droplet-slope: V = 0.3, theta = 60, hydrostatic liquid, dt = 0.02), speed from the centroid over t in [2, 4]"
     );
     let _ = writeln!(
         out,
-        "{:>7} {:>6} {:>10} {:>14} {:>10} {:>10} {:>9}",
-        "slope", "alpha", "speed", "speed * alpha", "rear deg", "front deg", "wall s"
+        "{:>7} {:>6} {:>10} {:>18} {:>12} {:>10} {:>10} {:>9}",
+        "slope", "alpha", "speed", "alpha U / g sin", "nodes/step", "rear deg", "front deg", "wall s"
     );
-    for (slope, alpha) in [(15.0, 1.0), (30.0, 1.0), (45.0, 1.0), (60.0, 1.0), (45.0, 0.5), (45.0, 2.0)] {
+    for (slope, alpha) in [
+        (15.0, 1.0),
+        (30.0, 1.0),
+        (45.0, 1.0),
+        (60.0, 1.0),
+        (45.0, 0.5),
+        (45.0, 2.0),
+    ] {
         let r = slide(slope, alpha)?;
+        let sin = f64::to_radians(slope).sin();
         let _ = writeln!(
             out,
-            "{slope:>7} {alpha:>6} {:>10.4} {:>14.4} {:>10.2} {:>10.2} {:>9.2}",
+            "{slope:>7} {alpha:>6} {:>10.4} {:>18.4} {:>12.3} {:>10.2} {:>10.2} {:>9.2}",
             r.0,
-            r.0 * alpha,
+            r.0 * alpha / sin,
+            r.4,
             r.1,
             r.2,
             r.3
@@ -208,13 +217,17 @@ pub fn droplet() -> Result<String, String> {
 }
 
 /// droplet-slope at `slope_deg` and `alpha`, stepped in-process with the hydrostatic loads:
-/// (mean speed over the second half, rear and front angles at the end, wall seconds).
-fn slide(slope_deg: f64, alpha: f64) -> Result<(f64, f64, f64, f64), String> {
+/// (mean speed over the second half, rear and front angles at the end, wall seconds, mesh
+/// nodes the drop moves per step).
+/// The drop must not reach the domain's end, where it stops.
+fn slide(slope_deg: f64, alpha: f64) -> Result<(f64, f64, f64, f64, f64), String> {
     let (source, text) = crate::scenes::resolve("droplet-slope")?;
     let (sin, cos) = slope_deg.to_radians().sin_cos();
+    // t = 4: the fastest drop here (U = 1) stops short of the domain's end.
     let overrides = [
         format!("fluid.gravity=[{sin},{}]", -cos),
         format!("membrane.surface.alpha={alpha}"),
+        "time.t_end=4".to_string(),
     ];
     let scene = schemas::scene::Scene::load(&source, &text, &overrides).map_err(|e| e.to_string())?;
     let mut m = membrane_node::model::Membrane::from_scene(&scene)?;
@@ -222,7 +235,10 @@ fn slide(slope_deg: f64, alpha: f64) -> Result<(f64, f64, f64, f64), String> {
         rho: scene.fluid.rho,
         gravity: scene.fluid.gravity,
     };
-    let eps = scene.membrane.surface.eps(scene.membrane.length, scene.membrane.elements);
+    let eps = scene
+        .membrane
+        .surface
+        .eps(scene.membrane.length, scene.membrane.elements);
     let x = m.x().to_vec();
     let (mut f_p, f_v) = (vec![0.0; x.len()], vec![0.0; x.len()]);
     let steps = scene.steps();
@@ -241,7 +257,19 @@ fn slide(slope_deg: f64, alpha: f64) -> Result<(f64, f64, f64, f64), String> {
     }
     let seconds = start.elapsed().as_secs_f64();
     let end = centroid(m.eta())?;
+    if end.right.x > scene.membrane.length - 0.05 {
+        return Err(format!(
+            "slope {slope_deg}, alpha {alpha}: the drop reached the domain's end"
+        ));
+    }
     let (t_mid, c_mid) = mid.ok_or("the run is too short")?;
     let speed = (end.centroid - c_mid) / (m.t() - t_mid);
-    Ok((speed, end.left.angle_deg, end.right.angle_deg, seconds))
+    let hx = scene.membrane.length / scene.membrane.elements as f64;
+    Ok((
+        speed,
+        end.left.angle_deg,
+        end.right.angle_deg,
+        seconds,
+        speed * scene.time.dt / hx,
+    ))
 }

@@ -118,10 +118,11 @@ pub struct SurfaceSection {
     /// Default: `contact_angle`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub contact_angle_wetted: Option<String>,
-    /// Majorise-minimise iterations per step at most; reaching it is an error. Default 500.
+    /// Minimiser iterations per step at most; reaching it is an error. Default 5000 (a fast
+    /// contact line can take a thousand; a resting drop takes a few).
     pub max_iterations: u32,
     /// A step's minimisation stops when the relative stationarity residual is below this.
-    /// Default 1e-10.
+    /// Default 1e-8 (the contact line's nearly neutral mode converges only linearly below it).
     pub tolerance: f64,
 }
 
@@ -133,8 +134,8 @@ impl Default for SurfaceSection {
             eps: None,
             contact_angle: "90".into(),
             contact_angle_wetted: None,
-            max_iterations: 500,
-            tolerance: 1e-10,
+            max_iterations: 5000,
+            tolerance: 1e-8,
         }
     }
 }
