@@ -1,5 +1,5 @@
 //! Droplets (physics.md section 5) run as processes: the surface membrane node with the
-//! hydrostatic liquid (no fluid process), logged on /droplet.
+//! hydrostatic liquid (no fluid process) or with MPS liquid inside, logged on /droplet.
 
 mod common;
 use common::*;
@@ -195,4 +195,99 @@ fn a_pendant_drop_moves_along_a_tilted_ceiling_at_a_steady_speed() {
     assert!(relative_spread(&u) < 0.10, "speed varies: {u:?}");
     let wet: Vec<f64> = second_half(&drops).iter().map(|d| d.wetted_length).collect();
     assert!(relative_spread(&wet) < 0.05, "wetted length varies: {wet:?}");
+}
+
+/// The final membrane shape, resampled at `x + shift` (linear between nodes; 0 off the mesh).
+fn shifted(s: &MembraneStateMsg, shift: f64, x: f64) -> f64 {
+    let hx = s.x[1] - s.x[0];
+    let q = (x + shift) / hx;
+    let i = q.floor() as usize;
+    match (s.eta.get(i), s.eta.get(i + 1)) {
+        (Some(a), Some(b)) => a + (q - i as f64) * (b - a),
+        _ => 0.0,
+    }
+}
+
+#[test]
+fn with_mps_and_with_the_hydrostatic_model_a_drop_at_rest_settles_to_the_same_shape() {
+    let (mps_drops, mps) = run("droplet-rest-mps", "drop-rest-mps", &[]);
+    // beta = 0: the same shape at rest, reached without the ringing of beta = 3.
+    let (hyd_drops, hyd) = run(
+        "droplet-rest-mps",
+        "drop-rest-hyd",
+        &["fluid.solver=\"hydrostatic\"", "membrane.surface.beta=0"],
+    );
+    let (a, b) = (mps.last().unwrap(), hyd.last().unwrap());
+    let (da, db) = (mps_drops.last().unwrap(), hyd_drops.last().unwrap());
+    let height = db.height;
+    // Compared about each drop's own centroid: the shape, not where it came to rest.
+    let shift = da.centroid - db.centroid;
+    let worst =
+        b.x.iter()
+            .zip(&b.eta)
+            .map(|(&x, &e)| (shifted(a, shift, x) - e).abs())
+            .fold(0.0, f64::max);
+    assert!(
+        worst < 0.02 * height,
+        "MPS and hydrostatic shapes differ by {} of the height",
+        worst / height
+    );
+    // ... and the likeness is the liquid's weight, not tension alone: without gravity the same
+    // drop is the parabola 2.3 % higher (H = sqrt(1.5 V) / 2 for the 60-degree slope s = 1).
+    let parabola = 0.5 * (1.5 * b.volume).sqrt();
+    assert!(
+        (da.height - db.height).abs() < 0.25 * (da.height - parabola).abs(),
+        "MPS height {}, hydrostatic {}, zero-gravity parabola {parabola}",
+        da.height,
+        db.height
+    );
+    assert!(shift.abs() < 0.01, "the drop at rest moved by {shift}");
+}
+
+/// The fluid's angular velocity about its centroid (relative to its mean velocity), from each
+/// particle snapshot of the run's second half: sum (r - r_c) x (v - v_c) / sum |r - r_c|^2.
+fn spins(scene: &str, name: &str) -> Vec<f64> {
+    let out = out_file(name);
+    run_ok(&["run", scene, "--quiet", "--out", out.to_str().unwrap()]);
+    let snapshots: Vec<(u64, Vec<Particle>)> = messages(&out)
+        .into_iter()
+        .filter(|(t, _, _)| t == "/fluid/particles")
+        .map(|(_, time, d)| (time, point_cloud(&d)))
+        .collect();
+    let t_end = snapshots.last().unwrap().0;
+    snapshots
+        .iter()
+        .filter(|(t, _)| 2 * t >= t_end)
+        .map(|(_, ps)| {
+            let fluid: Vec<&Particle> = ps.iter().filter(|p| p.kind == 0).collect();
+            let n = fluid.len() as f64;
+            let mean = |f: fn(&Particle) -> f64| fluid.iter().map(|p| f(p)).sum::<f64>() / n;
+            let (xc, yc, uc, vc) = (mean(|p| p.x), mean(|p| p.y), mean(|p| p.vx), mean(|p| p.vy));
+            let (mut l, mut i) = (0.0, 0.0);
+            for p in &fluid {
+                let (dx, dy) = (p.x - xc, p.y - yc);
+                l += dx * (p.vy - vc) - dy * (p.vx - uc);
+                i += dx * dx + dy * dy;
+            }
+            l / i
+        })
+        .collect()
+}
+
+#[test]
+fn inside_a_drop_sliding_on_mps_liquid_the_flow_rotates() {
+    let sliding = spins("droplet-slope-mps", "drop-spin-slope");
+    let resting = spins("droplet-rest-mps", "drop-spin-rest");
+    assert!(sliding.len() >= 5 && resting.len() >= 5);
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let (ms, mr) = (
+        mean(&sliding),
+        mean(&resting.iter().map(|w| w.abs()).collect::<Vec<_>>()),
+    );
+    // One sense throughout, well above the resting drop's noise.
+    assert!(
+        sliding.iter().all(|w| w.signum() == ms.signum()),
+        "the sliding drop's spin changes sense: {sliding:?}"
+    );
+    assert!(ms.abs() > 5.0 * mr, "spin: sliding {ms:e}, resting {mr:e}");
 }

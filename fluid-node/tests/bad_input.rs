@@ -257,15 +257,19 @@ fn a_block_under_the_membrane_loads_and_fills_only_under_eta0() {
         .filter(|&i| p.kind[i].is_fluid())
         .map(|i| p.position[i])
         .collect();
-    // Per column the lattice points with their centre under eta0: round(eta0 / l0) of them.
+    // As many lattice points as the membrane's volume holds (to about a particle: the block
+    // integrates eta0 finely, the membrane by the trapezoid rule on its 80 elements).
     let l0 = 0.025;
-    let expected: usize = (0..80)
-        .map(|c| {
-            let x = (c as f64 + 0.5) * l0;
-            (spec.interpolate(&spec.eta0, x).0 / l0).round() as usize
-        })
+    let n = spec.eta0.len();
+    let volume: f64 = (0..n)
+        .map(|i| if i == 0 || i + 1 == n { 0.5 } else { 1.0 } * 0.025 * spec.eta0[i])
         .sum();
-    assert_eq!(fluid.len(), expected);
+    let expected = volume / (l0 * l0);
+    assert!(
+        (fluid.len() as f64 - expected).abs() <= 1.0,
+        "{} particles for a volume of {expected} particles",
+        fluid.len()
+    );
     assert!(fluid
         .iter()
         .all(|q| q[1] > 0.0 && q[1] < spec.interpolate(&spec.eta0, q[0]).0));

@@ -17,6 +17,8 @@ pub const BUILT_IN: &[(&str, &str)] = &[
     ("droplet-slope", include_str!("scenes/droplet-slope.toml")),
     ("droplet-slope-wetted", include_str!("scenes/droplet-slope-wetted.toml")),
     ("droplet-ceiling", include_str!("scenes/droplet-ceiling.toml")),
+    ("droplet-rest-mps", include_str!("scenes/droplet-rest-mps.toml")),
+    ("droplet-slope-mps", include_str!("scenes/droplet-slope-mps.toml")),
 ];
 
 /// The scene `cosim run` runs when none is named.

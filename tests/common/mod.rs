@@ -136,3 +136,33 @@ pub fn kill_and_wait(
     std::io::Read::read_to_string(run.stderr.as_mut().unwrap(), &mut err).unwrap();
     (status, took, err)
 }
+
+/// One particle of a logged `foxglove.PointCloud` (the 32-byte points of /fluid/particles).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Particle {
+    pub x: f64,
+    pub y: f64,
+    pub vx: f64,
+    pub vy: f64,
+    pub kind: u8,
+}
+
+/// The particles of a /fluid/particles message.
+pub fn point_cloud(data: &[u8]) -> Vec<Particle> {
+    use prost::Message;
+    let pc = foxglove::messages::PointCloud::decode(data).expect("PointCloud decodes");
+    let stride = pc.point_stride as usize;
+    pc.data
+        .chunks_exact(stride)
+        .map(|p| {
+            let f = |o: usize| f32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]]) as f64;
+            Particle {
+                x: f(0),
+                y: f(4),
+                vx: f(12),
+                vy: f(16),
+                kind: p[28],
+            }
+        })
+        .collect()
+}
