@@ -27,7 +27,8 @@
 //!    made regular and given zero mean pressure instead, negative values kept (`seal`);
 //! 6. correction with the pressure gradient: v^{n+1} = v* - h/rho <grad p>,
 //!    x^{n+1} = x* - h^2/rho <grad p>; then each rigid valve keeps only its rotation about its
-//!    hinge ([`crate::rigid`]).
+//!    hinge, and fluid particles it ran into within the collision distance are pushed out of
+//!    its way ([`crate::rigid`]).
 //!
 //! What a variant changes is a [`Scheme`]: the pressure Laplacian's kernel, the source b, the
 //! wall condition of the pressure equation and the normalisation of the gradient.
@@ -744,8 +745,10 @@ impl<S: Scheme> Mps<S> {
             pt.velocity[i] = v;
         }
         pt.pressure = pressure;
+        let contact = prm.collision_distance * prm.l0;
         for (v, &(hinge, hinge_v)) in self.valves.iter_mut().zip(&self.hinges_sub) {
             v.constrain(h, hinge, hinge_v, &domain, pt);
+            acc.collisions += v.contact(h, hinge, hinge_v, contact, prm.restitution, &domain, pt);
         }
         acc.stages.correct += t.elapsed().as_secs_f64();
         acc.substeps += 1;

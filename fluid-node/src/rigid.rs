@@ -26,6 +26,10 @@ pub struct Valve {
     floor: Option<f64>,
     /// Distance of the farthest particle from the hinge along the rod.
     reach: f64,
+    /// The rectangle of the particles' centres in body coordinates, `[x0, x1, y0, y1]`: what the
+    /// fluid touches (a particle a spacing from its neighbours along the rod would let fluid
+    /// through the gaps at the contact distance).
+    bounds: [f64; 4],
     half_spacing: f64,
 }
 
@@ -57,6 +61,15 @@ impl Valve {
             return None;
         }
         let reach = body.iter().map(|b| -b[1]).fold(0.0, f64::max);
+        let mut bounds = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
+        for b in &body {
+            bounds = [
+                bounds[0].min(b[0]),
+                bounds[1].max(b[0]),
+                bounds[2].min(b[1]),
+                bounds[3].max(b[1]),
+            ];
+        }
         Some(Valve {
             particles,
             body,
@@ -66,6 +79,7 @@ impl Valve {
             stops: spec.stops,
             floor: spec.floor,
             reach,
+            bounds,
             half_spacing: 0.5 * l0,
         })
     }
@@ -95,33 +109,184 @@ impl Valve {
             inertia += r[0] * r[0] + r[1] * r[1];
         }
         let omega = if inertia > 0.0 { torque / inertia } else { 0.0 };
-        let mut angle = self.angle + h * omega;
-        if let Some(floor) = self.floor {
+        let angle = self.admissible(self.angle, self.angle + h * omega, hinge[1]);
+        self.omega = (angle - self.angle) / h;
+        self.angle = angle;
+        self.place(hinge, hinge_v, domain, p);
+    }
+
+    /// `proposed`, turned from `prev`, held by the floor and the stops. The angles that clear
+    /// the floor are |angle| >= acos(c); the floor turns the rod to the side of them that the
+    /// stops allow (a valve pushed shut against its stop by the flow, while its hinge sinks,
+    /// must still swing open over the floor rather than dig its tip into it).
+    fn admissible(&self, prev: f64, proposed: f64, hinge_y: f64) -> f64 {
+        let mut angle = proposed;
+        if self.floor.is_some() {
             // the tip, on the rod's axis, stays half a spacing above the floor (a corner of a
             // turned rod dips by sin(angle) half its thickness more)
-            let c = ((hinge[1] - floor - self.half_spacing) / self.reach).clamp(-1.0, 1.0);
             // The angle that clears the floor, acos(c), changes infinitely fast as c nears 1 (a
             // hinge sinking over a tip that rests on the floor); the floor turns the rod at most
             // by a fifth of a spacing of tip travel per sub-step, so it never slams the tip into
             // the fluid beside it (the tip dips into the floor's half spacing meanwhile).
             let turn = 0.4 * self.half_spacing / self.reach;
-            let least = c.acos();
-            if angle >= 0.0 {
-                angle = angle.max(least.min(self.angle.max(0.0) + turn));
-            } else {
-                angle = angle.min((-least).max(self.angle.min(0.0) - turn));
+            let least = self.floor_angle(hinge_y);
+            let (up, down) = (self.stops[1] >= least, self.stops[0] <= -least);
+            if (up && down && angle >= 0.0) || (up && !down) {
+                angle = angle.max(least.min(prev.max(0.0) + turn));
+            } else if down {
+                angle = angle.min((-least).max(prev.min(0.0) - turn));
             }
         }
-        angle = angle.clamp(self.stops[0], self.stops[1]);
-        self.omega = (angle - self.angle) / h;
-        self.angle = angle;
-        let (sin, cos) = angle.sin_cos();
+        angle.clamp(self.stops[0], self.stops[1])
+    }
+
+    /// Put the particles at the body's angle about `hinge`, moving with its rotation.
+    fn place(&self, hinge: [f64; 2], hinge_v: [f64; 2], domain: &Domain, p: &mut Particles) {
+        let (sin, cos) = self.angle.sin_cos();
         for (&i, b) in self.particles.iter().zip(&self.body) {
             let r = [cos * b[0] - sin * b[1], sin * b[0] + cos * b[1]];
             let mut x = [hinge[0] + r[0], hinge[1] + r[1]];
             domain.wrap(&mut x);
             p.position[i] = x;
             p.velocity[i] = [hinge_v[0] - self.omega * r[1], hinge_v[1] + self.omega * r[0]];
+        }
+    }
+
+    /// Contact with the fluid, after [`Valve::constrain`]: the rod is moved kinematically, and
+    /// turning or carried by its hinge it can run into fluid particles faster than the pressure
+    /// step moves them away (a particle squeezed at its tip is then flung out). So every fluid
+    /// particle closer than `distance` to a rod particle is handled as a collision with the
+    /// rigid body, as in the MPS collision step but with the rod's effective mass at the
+    /// contact, I / (r x n)^2 (I = sum |r|^2, equal particle masses, r the arm from the hinge,
+    /// n the contact normal): if they approach along n, an impulse with restitution
+    /// `restitution` that keeps the angular momentum about the hinge (the hinge takes the
+    /// linear reaction); then the overlap is undone along n, shared in inverse proportion to the
+    /// two masses (the rod yields by turning, within its stops, never into the floor), until no
+    /// pair is closer than `distance`. Returns the contacts that exchanged momentum.
+    #[allow(clippy::too_many_arguments)]
+    pub fn contact(
+        &mut self,
+        h: f64,
+        hinge: [f64; 2],
+        hinge_v: [f64; 2],
+        distance: f64,
+        restitution: f64,
+        domain: &Domain,
+        p: &mut Particles,
+    ) -> u32 {
+        let extent = self.body.iter().map(|b| b[0].hypot(b[1])).fold(0.0, f64::max) + distance;
+        let inertia: f64 = self.body.iter().map(|b| b[0] * b[0] + b[1] * b[1]).sum();
+        let near: Vec<usize> = (0..p.len())
+            .filter(|&i| p.kind[i].is_fluid())
+            .filter(|&i| {
+                let d = domain.delta(hinge, p.position[i]);
+                d[0] * d[0] + d[1] * d[1] < extent * extent
+            })
+            .collect();
+        if near.is_empty() || inertia == 0.0 {
+            return 0;
+        }
+        let cross = |a: [f64; 2], b: [f64; 2]| a[0] * b[1] - a[1] * b[0];
+        // 1. Momentum, once, at the positions the rigid update left.
+        let mut hits = 0;
+        for &i in &near {
+            let (arm, n, r) = self.nearest(hinge, domain, p, i);
+            if r >= distance {
+                continue;
+            }
+            let at = [hinge_v[0] - self.omega * arm[1], hinge_v[1] + self.omega * arm[0]];
+            let v = p.velocity[i];
+            let approach = (v[0] - at[0]) * n[0] + (v[1] - at[1]) * n[1];
+            if approach < 0.0 {
+                let k = cross(arm, n).powi(2) / inertia;
+                let j = -(1.0 + restitution) * approach / (1.0 + k);
+                p.velocity[i] = [v[0] + j * n[0], v[1] + j * n[1]];
+                self.omega -= j * cross(arm, n) / inertia;
+                hits += 1;
+            }
+        }
+        // 2. Positions: undo the overlaps, one pair at a time (no momentum moves in this part).
+        const SWEEPS: usize = 50;
+        let least = self.floor_angle(hinge[1]);
+        for _ in 0..SWEEPS {
+            let mut worst: f64 = 0.0;
+            for &i in &near {
+                let (arm, n, r) = self.nearest(hinge, domain, p, i);
+                if r >= distance {
+                    continue;
+                }
+                worst = worst.max(distance - r);
+                let k = cross(arm, n).powi(2) / inertia;
+                let turn = -(distance - r) * cross(arm, n) / inertia / (1.0 + k);
+                let proposed = (self.angle + turn).clamp(self.stops[0], self.stops[1]);
+                let angle = if proposed.abs() < least && proposed.abs() < self.angle.abs() {
+                    self.angle // never into the floor
+                } else {
+                    proposed
+                };
+                // the fluid particle takes what the rod does not
+                let yielded = (angle - self.angle) * -cross(arm, n);
+                let a = (distance - r - yielded).max(0.0);
+                let mut x = [p.position[i][0] + a * n[0], p.position[i][1] + a * n[1]];
+                domain.wrap(&mut x);
+                p.position[i] = x;
+                if angle != self.angle {
+                    self.angle = angle;
+                    self.place(hinge, hinge_v, domain, p);
+                }
+            }
+            if worst <= 1e-9 * distance {
+                break;
+            }
+        }
+        // the stops and the floor absorb a rotation into them
+        let ahead = (self.admissible(self.angle, self.angle + h * self.omega, hinge[1]) - self.angle) / h;
+        self.omega = if self.omega > 0.0 {
+            self.omega.min(ahead.max(0.0))
+        } else {
+            self.omega.max(ahead.min(0.0))
+        };
+        self.place(hinge, hinge_v, domain, p);
+        hits
+    }
+
+    /// The point of the rod's rectangle nearest to particle `i`: its arm from the hinge, the unit
+    /// normal from it to `i` (out of the rod), the distance (negative inside the rectangle).
+    fn nearest(&self, hinge: [f64; 2], domain: &Domain, p: &Particles, i: usize) -> ([f64; 2], [f64; 2], f64) {
+        let (sin, cos) = self.angle.sin_cos();
+        let d = domain.delta(hinge, p.position[i]);
+        let q = [cos * d[0] + sin * d[1], -sin * d[0] + cos * d[1]]; // in body coordinates
+        let [x0, x1, y0, y1] = self.bounds;
+        let c = [q[0].clamp(x0, x1), q[1].clamp(y0, y1)];
+        let (e, r) = if c != q {
+            let e = [q[0] - c[0], q[1] - c[1]];
+            let r = e[0].hypot(e[1]);
+            ([e[0] / r, e[1] / r], r)
+        } else {
+            // inside: out through the nearest side
+            let sides = [
+                (q[0] - x0, [-1.0, 0.0]),
+                (x1 - q[0], [1.0, 0.0]),
+                (q[1] - y0, [0.0, -1.0]),
+                (y1 - q[1], [0.0, 1.0]),
+            ];
+            let (depth, e) = sides
+                .into_iter()
+                .fold((f64::INFINITY, [0.0, 0.0]), |a, s| if s.0 < a.0 { s } else { a });
+            (e, -depth)
+        };
+        let c = if r < 0.0 { q } else { c };
+        let arm = [cos * c[0] - sin * c[1], sin * c[0] + cos * c[1]];
+        (arm, [cos * e[0] - sin * e[1], sin * e[0] + cos * e[1]], r)
+    }
+
+    /// The smallest |angle| at which the tip clears the floor (0 without one).
+    fn floor_angle(&self, hinge_y: f64) -> f64 {
+        match self.floor {
+            Some(floor) => ((hinge_y - floor - self.half_spacing) / self.reach)
+                .clamp(-1.0, 1.0)
+                .acos(),
+            None => 0.0,
         }
     }
 }
@@ -201,5 +366,116 @@ mod tests {
             v.constrain(0.01, [0.5, 0.85], [0.0, 0.0], &Domain { periodic_x: None }, &mut p);
         }
         assert!(lowest(&v, &p) >= 0.5 && v.angle > 0.0, "{} {}", lowest(&v, &p), v.angle);
+    }
+
+    #[test]
+    fn a_valve_pushed_shut_while_its_hinge_sinks_still_swings_open_over_the_floor() {
+        // stops [0, 1]: the floor-clearing angle on the negative side is not allowed
+        let (mut v, mut p) = rod([0.0, 1.0], Some(0.5));
+        for &i in &v.particles {
+            p.velocity[i] = [-1.0, 0.0];
+        }
+        v.constrain(0.01, [0.5, 0.85], [0.0, -10.0], &Domain { periodic_x: None }, &mut p);
+        assert!(v.angle > 0.0, "{}", v.angle);
+    }
+
+    /// Fluid particles in a lattice column one spacing to the +x side of the rod of `rod`.
+    fn fluid_column(p: &mut Particles) -> Vec<usize> {
+        (0..5)
+            .map(|i| {
+                p.push(Kind::Fluid, [0.65, 1.0 - (i as f64 + 0.5) * 0.1], [0.0, 0.0]);
+                p.len() - 1
+            })
+            .collect()
+    }
+
+    /// The smallest distance of a fluid particle from the segments between neighbouring rod
+    /// particles (the rod's rectangle of centres), by brute force.
+    fn closest(v: &Valve, p: &Particles, fluid: &[usize]) -> f64 {
+        let seg = |x: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+            let (ab, ax) = ([b[0] - a[0], b[1] - a[1]], [x[0] - a[0], x[1] - a[1]]);
+            let t = ((ax[0] * ab[0] + ax[1] * ab[1]) / (ab[0] * ab[0] + ab[1] * ab[1])).clamp(0.0, 1.0);
+            (ax[0] - t * ab[0]).hypot(ax[1] - t * ab[1])
+        };
+        let mut d = f64::MAX;
+        for &i in fluid {
+            for &j in &v.particles {
+                for &k in &v.particles {
+                    let (a, b) = (p.position[j], p.position[k]);
+                    if j != k && (a[0] - b[0]).hypot(a[1] - b[1]) < 0.1 + 1e-9 {
+                        d = d.min(seg(p.position[i], a, b));
+                    }
+                }
+            }
+        }
+        d
+    }
+
+    #[test]
+    fn a_rod_driven_into_fluid_never_brings_a_fluid_particle_within_the_contact_distance() {
+        let domain = Domain { periodic_x: None };
+        let (mut v, mut p) = rod([-1.0, 1.0], None);
+        let fluid = fluid_column(&mut p);
+        let start: Vec<[f64; 2]> = fluid.iter().map(|&i| p.position[i]).collect();
+        let distance = 0.05;
+        for _ in 0..30 {
+            // the flow drives the rod open, into the column, much faster than the column moves
+            for &i in &v.particles {
+                p.velocity[i] = [2.0, 0.0];
+            }
+            v.constrain(0.01, [0.5, 0.95], [0.0, 0.0], &domain, &mut p);
+            v.contact(0.01, [0.5, 0.95], [0.0, 0.0], distance, 0.2, &domain, &mut p);
+            let d = closest(&v, &p, &fluid);
+            assert!(
+                d >= distance * (1.0 - 1e-9),
+                "a fluid particle {d} from the rod (angle {})",
+                v.angle
+            );
+        }
+        // the rod did turn into the column's place, and pushed it
+        assert!(v.angle > 0.3, "{}", v.angle);
+        let pushed = fluid
+            .iter()
+            .zip(&start)
+            .map(|(&i, s)| (p.position[i][0] - s[0]).hypot(p.position[i][1] - s[1]))
+            .fold(0.0, f64::max);
+        assert!(pushed > 0.05, "{pushed} {}", v.angle);
+    }
+
+    #[test]
+    fn the_contact_impulse_keeps_the_angular_momentum_about_the_hinge() {
+        let domain = Domain { periodic_x: None };
+        let hinge = [0.5, 0.95];
+        let (mut v, mut p) = rod([-1.0, 1.0], None);
+        let fluid = fluid_column(&mut p);
+        // the rod swinging open, the column coming at it and within the contact distance
+        for &i in &v.particles {
+            p.velocity[i] = [1.0, 0.0];
+        }
+        v.constrain(0.01, hinge, [0.0, 0.0], &domain, &mut p);
+        for (k, &i) in fluid.iter().enumerate() {
+            p.position[i][0] = 0.58 + 0.004 * k as f64;
+            p.velocity[i] = [-0.5, 0.1 * k as f64];
+        }
+        let arms: Vec<[f64; 2]> = fluid.iter().map(|&i| domain.delta(hinge, p.position[i])).collect();
+        let inertia: f64 = v.body.iter().map(|b| b[0] * b[0] + b[1] * b[1]).sum();
+        let momentum = |v: &Valve, p: &Particles| {
+            inertia * v.omega
+                + fluid
+                    .iter()
+                    .zip(&arms)
+                    .map(|(&i, r)| r[0] * p.velocity[i][1] - r[1] * p.velocity[i][0])
+                    .sum::<f64>()
+        };
+        let (before, omega) = (momentum(&v, &p), v.omega);
+        let hits = v.contact(0.01, hinge, [0.0, 0.0], 0.05, 0.2, &domain, &mut p);
+        assert!(hits >= 3, "{hits}");
+        assert!(
+            v.omega < omega,
+            "the rod is slowed by the fluid: {} from {omega}",
+            v.omega
+        );
+        let after = momentum(&v, &p);
+        assert!((after - before).abs() < 1e-12 * before.abs(), "{before} -> {after}");
     }
 }
