@@ -109,27 +109,39 @@ impl Valve {
             inertia += r[0] * r[0] + r[1] * r[1];
         }
         let omega = if inertia > 0.0 { torque / inertia } else { 0.0 };
-        let angle = self.admissible(self.angle, self.angle + h * omega, hinge[1]);
+        // The sub-step was sized (Courant) by the speeds before it, the rod's new speed is known only
+        // now: a valve released by a pressure jump would move its tip by many spacings into
+        // the fluid in one sub-step. It turns by at most a fifth of a spacing (the default
+        // Courant limit) at the tip per sub-step; the sub-steps then shrink to its speed.
+        let most = 0.4 * self.half_spacing / self.reach;
+        let turn = (h * omega).clamp(-most, most);
+        let angle = self.admissible(self.angle, self.angle + turn, [hinge[1], hinge_v[1]], h);
         self.omega = (angle - self.angle) / h;
         self.angle = angle;
         self.place(hinge, hinge_v, domain, p);
     }
 
-    /// `proposed`, turned from `prev`, held by the floor and the stops. The angles that clear
-    /// the floor are |angle| >= acos(c); the floor turns the rod to the side of them that the
-    /// stops allow (a valve pushed shut against its stop by the flow, while its hinge sinks,
-    /// must still swing open over the floor rather than dig its tip into it).
-    fn admissible(&self, prev: f64, proposed: f64, hinge_y: f64) -> f64 {
+    /// `proposed`, turned from `prev` in a sub-step `h`, held by the floor and the stops, the
+    /// hinge at height `hinge[0]` moving up at `hinge[1]`. The angles that clear the floor are
+    /// |angle| >= acos(c); the floor turns the rod to the side of them that the stops allow (a
+    /// valve pushed shut against its stop by the flow, while its hinge sinks, must still swing
+    /// open over the floor rather than dig its tip into it).
+    fn admissible(&self, prev: f64, proposed: f64, hinge: [f64; 2], h: f64) -> f64 {
         let mut angle = proposed;
         if self.floor.is_some() {
             // the tip, on the rod's axis, stays half a spacing above the floor (a corner of a
             // turned rod dips by sin(angle) half its thickness more)
             // The angle that clears the floor, acos(c), changes infinitely fast as c nears 1 (a
-            // hinge sinking over a tip that rests on the floor); the floor turns the rod at most
-            // by a fifth of a spacing of tip travel per sub-step, so it never slams the tip into
-            // the fluid beside it (the tip dips into the floor's half spacing meanwhile).
-            let turn = 0.4 * self.half_spacing / self.reach;
-            let least = self.floor_angle(hinge_y);
+            // hinge sinking over a tip that rests on the floor: the tip slides at the hinge's
+            // speed times cot(angle)); the floor turns the rod at most as fast as at the angle
+            // where the tip is half a spacing off the vertical (cot = reach / half a spacing),
+            // and by at most a fifth of a spacing of tip travel per sub-step, so it never slams
+            // the tip into the fluid beside it (the tip dips into the floor's half spacing
+            // meanwhile). A rate per sub-step alone would be a speed that grows as the sub-step
+            // shrinks, and the rod's speed shrinks the sub-step (it counts in the Courant
+            // limit): a runaway.
+            let turn = (0.4 * self.half_spacing / self.reach).min(h * hinge[1].abs() / self.half_spacing);
+            let least = self.floor_angle(hinge[0]);
             let (up, down) = (self.stops[1] >= least, self.stops[0] <= -least);
             if (up && down && angle >= 0.0) || (up && !down) {
                 angle = angle.max(least.min(prev.max(0.0) + turn));
@@ -240,7 +252,8 @@ impl Valve {
             }
         }
         // the stops and the floor absorb a rotation into them
-        let ahead = (self.admissible(self.angle, self.angle + h * self.omega, hinge[1]) - self.angle) / h;
+        let ahead =
+            (self.admissible(self.angle, self.angle + h * self.omega, [hinge[1], hinge_v[1]], h) - self.angle) / h;
         self.omega = if self.omega > 0.0 {
             self.omega.min(ahead.max(0.0))
         } else {
@@ -351,10 +364,18 @@ mod tests {
         }
         v.constrain(0.01, [0.5, 0.95], [0.0, 0.0], &Domain { periodic_x: None }, &mut p);
         assert_eq!((v.angle, v.omega), (0.0, 0.0));
-        for &i in &v.particles {
-            p.velocity[i] = [100.0, 0.0]; // flung open: held at the upper stop
+        for k in 0..7 {
+            for &i in &v.particles {
+                p.velocity[i] = [100.0, 0.0]; // flung open: held at the upper stop
+            }
+            v.constrain(0.01, [0.5, 0.95], [0.0, 0.0], &Domain { periodic_x: None }, &mut p);
+            // at most a fifth of a spacing (0.02) at the tip (0.4 from the pivot) per sub-step
+            assert!(
+                (v.angle - (0.05 * (k + 1) as f64).min(0.3)).abs() < 1e-12,
+                "{k}: {}",
+                v.angle
+            );
         }
-        v.constrain(0.01, [0.5, 0.95], [0.0, 0.0], &Domain { periodic_x: None }, &mut p);
         assert_eq!(v.angle, 0.3);
         // the pivot sinks to 0.85 over a floor at 0.5: the tip (0.4 below the pivot) is lifted, a fifth
         // of a spacing of tip travel per sub-step, until it clears the floor
@@ -363,7 +384,7 @@ mod tests {
         v.constrain(0.01, [0.5, 0.85], [0.0, -10.0], &Domain { periodic_x: None }, &mut p);
         assert!((v.angle - 0.02 / 0.4).abs() < 1e-12, "{}", v.angle);
         for _ in 0..40 {
-            v.constrain(0.01, [0.5, 0.85], [0.0, 0.0], &Domain { periodic_x: None }, &mut p);
+            v.constrain(0.01, [0.5, 0.85], [0.0, -10.0], &Domain { periodic_x: None }, &mut p);
         }
         assert!(lowest(&v, &p) >= 0.5 && v.angle > 0.0, "{} {}", lowest(&v, &p), v.angle);
     }
@@ -377,6 +398,18 @@ mod tests {
         }
         v.constrain(0.01, [0.5, 0.85], [0.0, -10.0], &Domain { periodic_x: None }, &mut p);
         assert!(v.angle > 0.0, "{}", v.angle);
+    }
+
+    #[test]
+    fn the_floor_turns_the_rod_no_faster_than_its_sinking_hinge_asks_whatever_the_sub_step() {
+        // the pivot sinking at 0.01 over the floor: the tip is lifted at most at the hinge's
+        // speed times reach / half a spacing, in large sub-steps and in small ones
+        for h in [0.01, 0.001, 0.0001] {
+            let (mut v, mut p) = rod([0.0, 1.0], Some(0.5));
+            v.constrain(h, [0.5, 0.85], [0.0, -0.01], &Domain { periodic_x: None }, &mut p);
+            assert!(v.angle > 0.0, "{h}: {}", v.angle);
+            assert!(v.omega <= 0.01 / 0.05 * (1.0 + 1e-12), "{h}: {}", v.omega);
+        }
     }
 
     /// Fluid particles in a lattice column one spacing to the +x side of the rod of `rod`.
