@@ -3,11 +3,14 @@
 //! A valve's particles are computed as fluid for a step (viscosity, pressure, collisions);
 //! then the body keeps only what a hinge allows: the rotation about the hinge, which moves
 //! with the membrane. Its angular velocity is the one that keeps the particles' angular
-//! momentum about the hinge (equal masses): omega = sum r x (v - v_h) / sum |r|^2. The angle is
-//! held within the stops and, if the valve has a floor, so that the tip stays half a spacing
-//! above it; a stop absorbs the rotation against it (an inelastic contact). The pivot is half a
-//! spacing below the membrane, at the centre of the rod's top row: pivoting at the interface
-//! itself would swing the rod's top corners up into the membrane's particles.
+//! momentum about the hinge (equal masses): omega = sum r x (v - v_h) / sum |r|^2, its tip
+//! moving at most a fifth of a spacing per sub-step. The angle is held within the stops and,
+//! if the valve has a floor, so that the tip stays half a spacing above it; a stop absorbs
+//! the rotation against it (an inelastic contact). The pivot is half a spacing below the
+//! membrane, at the centre of the rod's top row: pivoting at the interface itself would swing
+//! the rod's top corners up into the membrane's particles. The rod being moved kinematically,
+//! fluid particles it runs into are then pushed out of its way ([`Valve::contact`]): a
+//! collision with the rigid body that keeps the angular momentum about the hinge.
 
 use crate::cells::Domain;
 use crate::particles::{Kind, Particles};
@@ -143,7 +146,7 @@ impl Valve {
             let turn = (0.4 * self.half_spacing / self.reach).min(h * hinge[1].abs() / self.half_spacing);
             let least = self.floor_angle(hinge[0]);
             let (up, down) = (self.stops[1] >= least, self.stops[0] <= -least);
-            if (up && down && angle >= 0.0) || (up && !down) {
+            if up && (!down || angle >= 0.0) {
                 angle = angle.max(least.min(prev.max(0.0) + turn));
             } else if down {
                 angle = angle.min((-least).max(prev.min(0.0) - turn));
