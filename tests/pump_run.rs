@@ -1,7 +1,4 @@
 //! The membrane pump (`pump`): the real process set with rigid valves hinged on the membrane.
-
-use prost::Message;
-
 mod common;
 use common::*;
 
@@ -29,19 +26,6 @@ struct DiagMsg {
     step: u64,
     #[prost(double, repeated, tag = "25")]
     valve_angles: Vec<f64>,
-}
-
-/// Particles of a snapshot: (x, y, kind) from the 32-byte PointCloud points.
-fn particles(data: &[u8]) -> Vec<(f64, f64, u8)> {
-    let pc = foxglove::messages::PointCloud::decode(data).expect("PointCloud decodes");
-    let stride = pc.point_stride as usize;
-    pc.data
-        .chunks_exact(stride)
-        .map(|p| {
-            let f = |o: usize| f32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]]) as f64;
-            (f(0), f(4), p[28])
-        })
-        .collect()
 }
 
 #[test]
@@ -152,7 +136,12 @@ fn no_fluid_crosses_the_membrane_or_a_valve_and_the_angles_keep_to_their_stops()
     let snaps: Vec<Vec<(f64, f64, u8)>> = messages(&out)
         .into_iter()
         .filter(|(t, _, _)| t == "/fluid/particles")
-        .map(|(_, _, d)| particles(&d))
+        .map(|(_, _, d)| {
+            point_cloud(&d)
+                .into_iter()
+                .map(|p| (p.x, p.y, p.kind))
+                .collect::<Vec<_>>()
+        })
         .collect();
     assert!(snaps.len() >= 10);
     for (k, snap) in snaps.iter().enumerate() {
