@@ -291,3 +291,22 @@ fn inside_a_drop_sliding_on_mps_liquid_the_flow_rotates() {
     );
     assert!(ms.abs() > 5.0 * mr, "spin: sliding {ms:e}, resting {mr:e}");
 }
+
+#[test]
+fn a_drop_on_a_wettability_gradient_runs_towards_the_wetter_floor() {
+    // gamma_s varying along the floor: Young's angle falls by 10 degrees per unit length
+    // one way or the other; without gravity the drop runs towards the smaller angle.
+    for (angle, sense) in [("75 - 10*x", 1.0), ("45 + 10*x", -1.0)] {
+        let (drops, _) = run(
+            "droplet-rest",
+            "drop-gradient",
+            &[
+                "fluid.gravity=[0,0]",
+                &format!("membrane.surface.contact_angle=\"{angle}\""),
+                "time.t_end=3",
+            ],
+        );
+        let moved = drops.last().unwrap().centroid - drops[0].centroid;
+        assert!(sense * moved > 0.3, "angle {angle}: the drop moved {moved}");
+    }
+}

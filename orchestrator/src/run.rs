@@ -169,12 +169,13 @@ fn drive(
                         let n = m.n;
                         let eta = &m.last[..n];
                         h.loads(&m.link.x, eta, &mut loads[..n]);
+                        // Stamped as a coupled run stamps them: the loads step `step` used.
                         if log_now {
                             log.write(
                                 topics::FLUID_LOADS,
-                                t0,
+                                t1,
                                 &FluidLoads {
-                                    t: t0,
+                                    t: t1,
                                     step,
                                     x: m.link.x.clone(),
                                     f_p: loads[..n].to_vec(),
