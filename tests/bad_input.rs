@@ -62,6 +62,13 @@ fn unknown_section_is_named() {
 fn wrong_type_is_named() {
     rejects("type", BASE, &["membrane.sigma=\"heavy\""], &["sigma"]);
     rejects("type-int", BASE, &["membrane.elements=2.5"], &["elements"]);
+    // A number where a formula (a string) belongs: the key is named, not the number.
+    rejects(
+        "type-formula",
+        BASE,
+        &["membrane.eta0=1"],
+        &["key `membrane.eta0`", "expected a string"],
+    );
 }
 
 #[test]

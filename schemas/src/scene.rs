@@ -766,6 +766,24 @@ fn set_dotted(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<
 /// serde names the offending field but not where it sits; find it in the table (depth
 /// first, arrays of tables included) so the message carries the full dotted key.
 fn key_of_serde_error(msg: &str, table: &toml::Table) -> String {
+    // A type error ends "... in `section.key`", the full path of a value; its first quoted
+    // word is the offending value (`invalid type: integer `1``), which must not pass for the
+    // key. (An unknown field's message ends with the path of its table instead.)
+    if let Some((_, tail)) = msg.rsplit_once(" in `") {
+        if let Some((path, _)) = tail.split_once('`') {
+            let leaf = path
+                .split('.')
+                .try_fold(toml::Value::Table(table.clone()), |v, k| v.get(k).cloned().ok_or(()))
+                .is_ok_and(|v| match &v {
+                    toml::Value::Table(_) => false,
+                    toml::Value::Array(items) => !items.iter().any(|i| i.is_table()),
+                    _ => true,
+                });
+            if leaf {
+                return path.to_string();
+            }
+        }
+    }
     let quoted: Vec<&str> = msg.split('`').skip(1).step_by(2).collect();
     let Some(field) = quoted.first() else {
         return String::new();
