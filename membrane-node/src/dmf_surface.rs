@@ -180,8 +180,9 @@ impl DmfSurface {
     }
 }
 
-/// The convex subproblem: min 1/2 eta^T A eta - b^T eta over eta >= 0, w^T eta = V, on the
-/// free nodes, A = diag(d) + gamma K (tridiagonal, an M-matrix).
+/// A quadratic model's subproblem: min 1/2 eta^T A eta - b^T eta over eta >= 0, w^T eta = V,
+/// on the free nodes, A = diag(d) + gamma K tridiagonal (an M-matrix, except for a Newton
+/// model where chi is concave).
 struct Subproblem<'a> {
     d: &'a [f64],
     off: f64,
@@ -235,7 +236,9 @@ impl Subproblem<'_> {
             lu.solve_in_place(&mut z[window]);
             let wz: f64 = self.w * z.iter().sum::<f64>();
             if wz <= 0.0 {
-                return Err("every node is held on the floor: the drop has no volume left to carry".into());
+                // Only a Newton model with chi's concave curvature can do this (the others are
+                // M-matrices): it is not positive definite on the free nodes.
+                return Err("the quadratic model is not positive definite on the free nodes".into());
             }
             let lambda = (self.volume - self.w * eta.iter().sum::<f64>()) / wz;
             for (e, zi) in eta.iter_mut().zip(&z) {
