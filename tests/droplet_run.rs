@@ -125,6 +125,13 @@ fn a_drop_at_rest_under_gravity_takes_the_capillary_cosh_profile() {
     }
     // Gravity flattens the drop: lower than the zero-gravity parabola of the same area.
     assert!(h < 0.5 * s * (1.5 * v / s).sqrt());
+    // The hydrostatic liquid is the orchestrator's: its loads are logged, no fluid node ran.
+    let out = out_file("drop-rest");
+    let topics: Vec<String> = messages(&out).into_iter().map(|(t, _, _)| t).collect();
+    assert!(topics.iter().any(|t| t == "/fluid/loads"));
+    assert!(!topics
+        .iter()
+        .any(|t| t.starts_with("/fluid/diagnostics") || t == "/fluid/particles"));
 }
 
 #[test]
