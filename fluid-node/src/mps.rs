@@ -263,7 +263,7 @@ impl<S: Scheme> Mps<S> {
                 ));
             };
             let top = b.spec.interpolate(&b.spec.eta0, v.x).0;
-            let valve = Valve::build(v, params.l0, top, &g.domain, &mut g.particles).ok_or_else(|| {
+            let valve = Valve::build(v, params.l0, params.rho, top, &g.domain, &mut g.particles).ok_or_else(|| {
                 FluidError::Invalid(format!(
                     "fluid.valves[{i}]: the rod at x = {} holds no fluid particle",
                     v.x

@@ -4,7 +4,8 @@
 //! then the body keeps only what a hinge allows: the rotation about the hinge, which moves
 //! with the membrane. Its angular velocity is the one that keeps the particles' angular
 //! momentum about the hinge (equal masses): omega = sum r x (v - v_h) / sum |r|^2, its tip
-//! moving at most a fifth of a spacing per sub-step. The angle is held within the stops and,
+//! moving at most a fifth of a spacing per sub-step, less a hinge spring's angular impulse
+//! towards the closing stop (`spring`, default none). The angle is held within the stops and,
 //! if the valve has a floor, so that the tip stays half a spacing above it; a stop absorbs
 //! the rotation against it (an inelastic contact). The pivot is half a spacing below the
 //! membrane, at the centre of the rod's top row: pivoting at the interface itself would swing
@@ -34,6 +35,9 @@ pub struct Valve {
     /// through the gaps at the contact distance).
     bounds: [f64; 4],
     half_spacing: f64,
+    /// The hinge spring's angular acceleration per radian from the closing stop: its torque per
+    /// radian over the rod's moment of inertia about the hinge (particles of mass rho l0^2).
+    spring_rate: f64,
 }
 
 /// A valve's motion state, saved with a checkpoint.
@@ -42,7 +46,8 @@ pub type ValveState = (f64, f64);
 impl Valve {
     /// Turn the fluid particles inside the rod (`thickness` spacings wide, `length` down from the
     /// membrane at (x, `top`)) into the valve's particles. `None` if the rod holds no fluid particle.
-    pub fn build(spec: &ValveSpec, l0: f64, top: f64, domain: &Domain, p: &mut Particles) -> Option<Valve> {
+    /// `rho` is the density: the rod's particles have the fluid's mass rho l0^2.
+    pub fn build(spec: &ValveSpec, l0: f64, rho: f64, top: f64, domain: &Domain, p: &mut Particles) -> Option<Valve> {
         let hinge = [spec.x, top];
         let pivot = Self::pivot_below(top, l0);
         let half_width = 0.5 * spec.thickness as f64 * l0;
@@ -73,7 +78,9 @@ impl Valve {
                 bounds[3].max(b[1]),
             ];
         }
+        let inertia = rho * l0 * l0 * body.iter().map(|b| b[0] * b[0] + b[1] * b[1]).sum::<f64>();
         Some(Valve {
+            spring_rate: spec.spring / inertia,
             particles,
             body,
             hinge_x: spec.x,
@@ -111,7 +118,9 @@ impl Valve {
             torque += r[0] * v[1] - r[1] * v[0];
             inertia += r[0] * r[0] + r[1] * r[1];
         }
-        let omega = if inertia > 0.0 { torque / inertia } else { 0.0 };
+        // the hinge spring's angular impulse over the sub-step, towards the closing stop
+        let omega =
+            if inertia > 0.0 { torque / inertia } else { 0.0 } - h * self.spring_rate * (self.angle - self.stops[0]);
         // The sub-step was sized (Courant) by the speeds before it, the rod's new speed is known only
         // now: a valve released by a pressure jump would move its tip by many spacings into
         // the fluid in one sub-step. It turns by at most a fifth of a spacing (the default
@@ -312,6 +321,10 @@ mod tests {
     use super::*;
 
     fn rod(stops: [f64; 2], floor: Option<f64>) -> (Valve, Particles) {
+        sprung_rod(stops, floor, 0.0)
+    }
+
+    fn sprung_rod(stops: [f64; 2], floor: Option<f64>, spring: f64) -> (Valve, Particles) {
         let mut p = Particles::default();
         for j in 0..2 {
             for i in 0..5 {
@@ -329,8 +342,9 @@ mod tests {
             thickness: 2,
             stops,
             floor,
+            spring,
         };
-        let v = Valve::build(&spec, 0.1, 1.0, &Domain { periodic_x: None }, &mut p).expect("a rod");
+        let v = Valve::build(&spec, 0.1, 1.0, 1.0, &Domain { periodic_x: None }, &mut p).expect("a rod");
         (v, p)
     }
 
@@ -357,6 +371,55 @@ mod tests {
             let arm = [p.position[i][0] - 0.5, p.position[i][1] - 0.95];
             assert!((arm[0] * p.velocity[i][0] + arm[1] * p.velocity[i][1]).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn the_hinge_spring_swings_the_rod_back_to_its_closing_stop_at_its_natural_frequency() {
+        // ten particles of mass 0.01 (rho 1, spacing 0.1) at |r|^2 summing to 0.625 about the
+        // pivot (0.5, 0.95): I = 0.00625; a spring of 0.02 per radian, omega_n = sqrt(3.2)
+        let (k, inertia): (f64, f64) = (0.02, 0.00625);
+        let wn = (k / inertia).sqrt();
+        let hinge = [0.5, 0.95];
+        let (mut v, mut p) = sprung_rod([0.0, 1.0], None, k);
+        let kick = 0.5;
+        for &i in &v.particles {
+            let r = [p.position[i][0] - hinge[0], p.position[i][1] - hinge[1]];
+            p.velocity[i] = [-kick * r[1], kick * r[0]];
+        }
+        let (h, mut t, mut widest) = (1e-3, 0.0, 0.0_f64);
+        loop {
+            v.constrain(h, hinge, [0.0, 0.0], &Domain { periodic_x: None }, &mut p);
+            t += h;
+            widest = widest.max(v.angle);
+            if v.angle <= 0.0 || t > 10.0 {
+                break;
+            }
+        }
+        let half = std::f64::consts::PI / wn;
+        assert!(
+            (t - half).abs() < 0.01 * half,
+            "back at the closing stop after {t}, not {half}"
+        );
+        assert!(
+            (widest - kick / wn).abs() < 0.01 * kick / wn,
+            "swung to {widest}, not {}",
+            kick / wn
+        );
+        // without the spring the same kick keeps turning it
+        let (mut free, mut p) = rod([-1.0, 1.0], None);
+        for &i in &free.particles {
+            let r = [p.position[i][0] - hinge[0], p.position[i][1] - hinge[1]];
+            p.velocity[i] = [-kick * r[1], kick * r[0]];
+        }
+        for _ in 0..(half / h) as usize {
+            free.constrain(h, hinge, [0.0, 0.0], &Domain { periodic_x: None }, &mut p);
+        }
+        assert!(
+            (free.omega - kick).abs() < 1e-9 && free.angle > 0.8,
+            "{} {}",
+            free.omega,
+            free.angle
+        );
     }
 
     #[test]

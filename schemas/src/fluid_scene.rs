@@ -148,9 +148,17 @@ pub struct ValveSpec {
     /// Height the tip cannot go below (a floor it rests on, half a spacing above it). Default: none.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub floor: Option<f64>,
+    /// A torsion spring in the hinge: the torque (per unit depth) per radian turned from the
+    /// closing stop `stops[0]`, pulling the rod back to it (a check valve's spring; a leaflet's
+    /// own elasticity). Default 0: the rod turns only with the fluid.
+    #[serde(default, skip_serializing_if = "ValveSpec::is_zero")]
+    pub spring: f64,
 }
 
 impl ValveSpec {
+    fn is_zero(x: &f64) -> bool {
+        *x == 0.0
+    }
     fn default_thickness() -> usize {
         2
     }
