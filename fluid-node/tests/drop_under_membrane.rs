@@ -30,6 +30,19 @@ fn column_eta(spec: &fluid_node::interface::InterfaceSpec, eta: &[f64], l0: f64,
     spec.interpolate(eta, ((x / l0).floor() + 0.5) * l0).0
 }
 
+/// Nodes on the floor (eta <= 0) get exactly zero loads: the membrane holds them there.
+fn assert_dry_nodes_unloaded(f: &dyn FluidSolver, eta: &[f64], when: &str) {
+    let (fp, fv) = f.loads();
+    for i in (0..eta.len()).filter(|&i| eta[i] <= 0.0) {
+        assert!(
+            fp[i] == 0.0 && fv[i] == 0.0,
+            "{when}: dry node {i} has loads {} {}",
+            fp[i],
+            fv[i]
+        );
+    }
+}
+
 /// The parabola drop.
 fn parabola() -> String {
     format!("max(0, {H}*(1-((x-{XC})/{R})^2))")
@@ -151,16 +164,8 @@ fn run(solver: &str, eta0: &str, height: f64, gravity: [f64; 2], elements: usize
             above = above.max((py - column_eta(&spec, &eta, l0, px)) / l0);
             below = below.max(-py / l0);
         }
-        let (fp, fv) = f.loads();
-        for i in (0..eta.len()).filter(|&i| eta[i] <= 0.0) {
-            assert!(
-                fp[i] == 0.0 && fv[i] == 0.0,
-                "dry node {i} (x = {}) has loads {} {}",
-                x[i],
-                fp[i],
-                fv[i]
-            );
-        }
+        let (fp, _) = f.loads();
+        assert_dry_nodes_unloaded(f.as_ref(), &eta, &format!("t = {}", f.time()));
         if f.time() > 0.5 * T_END {
             for ((s, s2), v) in sum.iter_mut().zip(sum2.iter_mut()).zip(fp) {
                 *s += v;
@@ -348,15 +353,7 @@ fn slide(solver: &str, eta0: &str, gravity: [f64; 2], elements: usize, shape: im
             above = above.max((py - column_eta(&spec, &eta, l0, px)) / l0);
             below = below.max(-py / l0);
         }
-        let (fp, fv) = f.loads();
-        for i in (0..eta.len()).filter(|&i| eta[i] <= 0.0) {
-            assert!(
-                fp[i] == 0.0 && fv[i] == 0.0,
-                "step {n}: dry node {i} has loads {} {}",
-                fp[i],
-                fv[i]
-            );
-        }
+        assert_dry_nodes_unloaded(f.as_ref(), &eta, &format!("step {n}"));
     }
     let moved = mean_x(f.as_ref()) - x0;
     println!(

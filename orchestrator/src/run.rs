@@ -171,17 +171,7 @@ fn drive(
                         h.loads(&m.link.x, eta, &mut loads[..n]);
                         // Stamped as a coupled run stamps them: the loads step `step` used.
                         if log_now {
-                            log.write(
-                                topics::FLUID_LOADS,
-                                t1,
-                                &FluidLoads {
-                                    t: t1,
-                                    step,
-                                    x: m.link.x.clone(),
-                                    f_p: loads[..n].to_vec(),
-                                    f_v: loads[n..].to_vec(),
-                                },
-                            )?;
+                            log_loads(log, t1, step, &m.link.x, &loads)?;
                         }
                         m.advance(cmd, 0, |p| p.copy_from_slice(&loads), &mut stats)?;
                     }
@@ -218,19 +208,8 @@ fn drive(
                     exchange_seconds: exchange,
                 },
             )?;
-            let (f_p, f_v) = coupler.used_loads().split_at(n);
-            let x = membrane.as_ref().map_or(Vec::new(), |m| m.link.x.clone());
-            log.write(
-                topics::FLUID_LOADS,
-                t1,
-                &FluidLoads {
-                    t: t1,
-                    step,
-                    x,
-                    f_p: f_p.to_vec(),
-                    f_v: f_v.to_vec(),
-                },
-            )?;
+            let x = membrane.as_ref().map_or(&[][..], |m| &m.link.x[..]);
+            log_loads(log, t1, step, x, coupler.used_loads())?;
             let bad = |v: &[f64]| v.iter().position(|x| !x.is_finite());
             if let Some(i) = bad(coupler.used_loads()) {
                 let (q, i) = if i < n { ("f_p", i) } else { ("f_v", i - n) };
@@ -588,6 +567,22 @@ impl FluidSide {
         }
         Ok(())
     }
+}
+
+/// The loads [f_p, f_v] the membrane got for step `step`, on /fluid/loads.
+fn log_loads(log: &mut McapLog, t: f64, step: u64, x: &[f64], loads: &[f64]) -> Result<(), String> {
+    let (f_p, f_v) = loads.split_at(x.len().min(loads.len()));
+    log.write(
+        topics::FLUID_LOADS,
+        t,
+        &FluidLoads {
+            t,
+            step,
+            x: x.to_vec(),
+            f_p: f_p.to_vec(),
+            f_v: f_v.to_vec(),
+        },
+    )
 }
 
 fn fluid_diagnostics(step: u64, t: f64, s: &layout::FluidStateView) -> FluidDiagnostics {
