@@ -146,6 +146,17 @@ fn unknown_solver_is_named() {
 }
 
 #[test]
+fn unknown_preconditioner_is_named_with_the_choices() {
+    let fluid = format!("{BASE}\n[fluid]\nsolver = \"mps\"\n");
+    rejects(
+        "preconditioner",
+        &fluid,
+        &["fluid.preconditioner=jacobi"],
+        &["fluid.preconditioner", "jacobi", "gauss-seidel", "ic0"],
+    );
+}
+
+#[test]
 fn missing_file_is_named() {
     let (code, stderr) = cosim(&["validate", "/nonexistent/scene.toml"]);
     assert_eq!(code, 2);

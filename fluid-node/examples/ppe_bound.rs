@@ -1,13 +1,13 @@
 //! How fast can a step be? The pressure matrix of a square block of `side`^2 unknowns with
 //! MPS's Laplacian kernel of radius `re` spacings (Dirichlet beyond the block, a small
-//! compressibility shift), timed for one matrix-vector product and for the whole ICCG solve
-//! (set-up included) to the default tolerance 1e-9. A step cannot be faster than its solve:
+//! compressibility shift), timed for one matrix-vector product and for the whole PCG solve
+//! (set-up included) to the default tolerance 1e-9, with each preconditioner. A step cannot be faster than its solve:
 //! the solve's time per unknown bounds the particle-steps per second from above.
 //!
 //! `cargo run --release -p fluid-node --example ppe_bound -- [side] [re] [threads]`
 //! (defaults 60, 4.0, 1: about the 3200 fluid particles of the dam break at a/40).
 
-use fluid_node::ppe::{iccg_split, Csr};
+use fluid_node::ppe::{pcg, Csr, Preconditioner, SolveOptions};
 use std::time::Instant;
 
 fn arg<T: std::str::FromStr>(k: usize, default: T) -> T {
@@ -58,24 +58,27 @@ fn main() {
         }
         let spmv = t.elapsed().as_secs_f64() / reps as f64;
         let b: Vec<f64> = (0..n).map(|i| 1.0 + (i % 7) as f64).collect();
-        let (mut best, mut iterations) = (f64::INFINITY, 0);
-        for _ in 0..20 {
-            let mut p = vec![0.0; n];
-            let t = Instant::now();
-            let report = iccg_split(&a, &b, &mut p, 1e-9, 2000, [0, 0]);
-            best = best.min(t.elapsed().as_secs_f64());
-            iterations = report.iterations;
+        for kind in [Preconditioner::GaussSeidel, Preconditioner::Ic0] {
+            let opts = SolveOptions::new(1e-9, 2000).preconditioner(kind);
+            let (mut best, mut iterations) = (f64::INFINITY, 0);
+            for _ in 0..20 {
+                let mut p = vec![0.0; n];
+                let t = Instant::now();
+                let report = pcg(&a, &b, &mut p, &opts, [0, 0]);
+                best = best.min(t.elapsed().as_secs_f64());
+                iterations = report.iterations;
+            }
+            println!(
+                "unknowns {n}, {:.1} entries per row, {threads} thread(s): A x {:.1} us ({:.1} GB/s of matrix); \
+                 {kind:?} PCG to 1e-9: {iterations} iterations, {:.2} ms (= {:.0} products); \
+                 at most {:.2e} particle-steps/s if the solve were the whole step",
+                nnz as f64 / n as f64,
+                spmv * 1e6,
+                (nnz * 12) as f64 / spmv / 1e9,
+                best * 1e3,
+                best / spmv,
+                n as f64 / best
+            );
         }
-        println!(
-            "unknowns {n}, {:.1} entries per row, {threads} thread(s): A x {:.1} us ({:.1} GB/s of matrix); \
-             ICCG to 1e-9: {iterations} iterations, {:.2} ms (= {:.0} products); \
-             at most {:.2e} particle-steps/s if the solve were the whole step",
-            nnz as f64 / n as f64,
-            spmv * 1e6,
-            (nnz * 12) as f64 / spmv / 1e9,
-            best * 1e3,
-            best / spmv,
-            n as f64 / best
-        );
     });
 }

@@ -1,6 +1,6 @@
 //! Subdomain deflation for the pressure CG: the coarse level of a two-level preconditioner.
 //!
-//! IC(0) damps the short waves of the error well but the long ones slowly, so its iterations
+//! IC(0) or Gauss-Seidel damps the short waves of the error well but the long ones slowly, so its iterations
 //! double each time the spacing halves. Deflation removes the long waves exactly: the unknowns
 //! are grouped into small aggregates (a few dozen neighbouring particles, built greedily in
 //! index order from the strong couplings of A, as in aggregation AMG), Z holds one
@@ -51,7 +51,7 @@ pub struct Deflation {
 
 impl Deflation {
     /// The coarse level of A, or None if there is nothing to deflate or E is not positive
-    /// definite to rounding (then plain IC(0) is used).
+    /// definite to rounding (then the one-level preconditioner is used alone).
     ///
     /// `max_off[i]`: the largest off-diagonal magnitude of row i (see [`crate::ppe::max_off`]).
     pub fn new(a: &Csr, theta: f64, max_off: &[f64]) -> Option<Deflation> {

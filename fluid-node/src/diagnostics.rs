@@ -14,7 +14,7 @@ pub struct StageTimes {
     pub collision: f64,
     /// Number density at the predicted positions, free surface, source, matrix.
     pub assemble: f64,
-    /// ICCG (factorisation included).
+    /// The pressure CG (its set-up included).
     pub solve: f64,
     /// Pressure gradient and the correction of velocities and positions.
     pub correct: f64,
@@ -59,9 +59,9 @@ pub struct StepDiagnostics {
     pub dt: f64,
     /// Sub-steps taken (1 unless `adaptive_dt` split the step).
     pub substeps: u32,
-    /// ICCG iterations, summed over the sub-steps.
+    /// Pressure CG iterations, summed over the sub-steps.
     pub ppe_iterations: u32,
-    /// Largest ICCG iteration count of one sub-step.
+    /// Largest pressure CG iteration count of one sub-step.
     pub ppe_max_iterations: u32,
     /// Largest final relative residual of the sub-steps.
     pub ppe_residual: f64,

@@ -24,7 +24,8 @@
 //!    dry floor or membrane);
 //! 5. the pressure equation A p = b with A = -<Lap> + rho alpha / h^2 (Ikeda's compressibility,
 //!    `fluid.compressibility`), a symmetric M-matrix, solved by conjugate gradients from the
-//!    last pressure with IC(0) (unknowns in nested-dissection order for a parallel IC(0)),
+//!    last pressure, preconditioned by symmetric Gauss-Seidel or IC(0)
+//!    (`fluid.preconditioner`; unknowns in nested-dissection order for parallel sweeps),
 //!    deflated by a coarse level on large systems ([`crate::ppe`], [`crate::deflation`]);
 //!    negative pressures are clipped to 0. Without a free surface each connected region is
 //!    made regular and given zero mean pressure instead, negative values kept (`seal`);
@@ -46,7 +47,7 @@ use crate::geometry;
 use crate::interface::{InterfaceSpec, MembraneBoundary, Placed};
 use crate::kernel::{weight, Reference};
 use crate::particles::{Kind, Particles};
-use crate::ppe::{iccg_split, Csr};
+use crate::ppe::{pcg, Csr, SolveOptions};
 use crate::rigid::Valve;
 use crate::solver::{FluidError, FluidSolver, FluidState};
 use crate::timestep::{adaptive_substep, check_fixed, Fastest, Limits};
@@ -71,6 +72,7 @@ pub struct Params {
     pub beta: f64,
     pub tolerance: f64,
     pub max_iterations: u32,
+    pub preconditioner: schemas::fluid_scene::Preconditioner,
     pub courant: f64,
     pub adaptive_dt: bool,
     pub compressibility: f64,
@@ -97,6 +99,7 @@ impl Params {
             beta: s.beta,
             tolerance: s.tolerance,
             max_iterations: s.max_iterations,
+            preconditioner: s.preconditioner,
             courant: s.courant,
             adaptive_dt: s.adaptive_dt,
             compressibility: s.compressibility,
@@ -674,7 +677,8 @@ impl<S: Scheme> Mps<S> {
 
         let t = Instant::now();
         let mut p: Vec<f64> = unknowns.iter().map(|&i| self.particles.pressure[i as usize]).collect();
-        let rep = iccg_split(&a, &b, &mut p, prm.tolerance, prm.max_iterations, split);
+        let opts = SolveOptions::new(prm.tolerance, prm.max_iterations).preconditioner(prm.preconditioner);
+        let rep = pcg(&a, &b, &mut p, &opts, split);
         acc.iterations += rep.iterations;
         acc.max_iterations = acc.max_iterations.max(rep.iterations);
         acc.residual = acc.residual.max(rep.residual);
@@ -861,7 +865,7 @@ impl<S: Scheme> FluidSolver for Mps<S> {
 
     fn step(&mut self, dt: f64) -> Result<StepDiagnostics, FluidError> {
         // Run the whole step on a worker of the current pool: one hand-over per step rather
-        // than one per parallel loop (those are small and many, e.g. in every ICCG iteration).
+        // than one per parallel loop (those are small and many, e.g. in every CG iteration).
         rayon::scope(|_| self.step_on_pool(dt))
     }
 
@@ -1250,7 +1254,7 @@ fn seal(a: &mut Csr, b: &mut [f64], unknowns: &[u32], id: &[u32]) -> (Vec<u32>, 
 const DISSECT_MIN: usize = 512;
 
 /// One level of nested dissection of the unknowns `cand` (particle indices, in cell order) for
-/// a parallel IC(0): split along the longer extent of the cloud (along y only if periodic in
+/// parallel triangular sweeps: split along the longer extent of the cloud (along y only if periodic in
 /// x) at the median coordinate; particles within `reach` / 2 of the cut form the separator, so
 /// that no particle of one half is within `reach` (the Laplacian radius: no matrix entry) of
 /// one of the other. Returns the unknowns ordered [half 0, half 1, separator], each in cell

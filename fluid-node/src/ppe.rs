@@ -1,7 +1,8 @@
 //! The pressure Poisson system: a sparse symmetric positive definite matrix in CSR, and its
-//! solution by conjugate gradients preconditioned with incomplete Cholesky IC(0) (ICCG), from
-//! [`DEFLATE_MIN`] unknowns on with a coarse-level correction over aggregates of particles
-//! ([`crate::deflation`]), which keeps the iteration count from growing with the resolution.
+//! solution by preconditioned conjugate gradients ([`pcg`]): symmetric Gauss-Seidel or IC(0)
+//! ([`Preconditioner`], `fluid.preconditioner`), from [`DEFLATE_MIN`] unknowns on with a
+//! coarse-level correction over aggregates of particles ([`crate::deflation`]), which keeps the
+//! iteration count from growing with the resolution.
 //!
 //! Deterministic whatever the thread count: matrix-vector products are row-parallel (each row
 //! summed in column order), and dot products sum fixed-size chunks, then the chunk sums in
@@ -11,11 +12,12 @@
 //! turn; the dot products p.Ap, r.r and r.z are fused into the passes that produce them. The
 //! IC(0) factor is taken of A without its weakest couplings (see [`IC_DROP`]); with
 //! the unknowns numbered by one level of nested dissection (two uncoupled halves, then the
-//! separator: see `iccg_split`) the halves are factorised and solved in parallel, the
+//! separator: see [`pcg`]) the halves are factorised and swept in parallel, the
 //! separator after them; the arithmetic is the same on any number of threads.
 
 use crate::deflation::{Deflation, STRENGTH};
 use rayon::prelude::*;
+pub use schemas::fluid_scene::Preconditioner;
 
 /// Entries per chunk of a dot product (fixed: the rounding must not depend on threads).
 const DOT_CHUNK: usize = 1024;
@@ -94,7 +96,7 @@ pub(crate) fn row_dot(cols: &[u32], vals: &[f64], x: &[f64]) -> f64 {
     let mut s = 0.0;
     for (&c, &v) in cols.iter().zip(vals) {
         debug_assert!((c as usize) < x.len());
-        // SAFETY: every column index of a Csr / Ic0 is below its dimension, the length of x.
+        // SAFETY: every column index of a Csr / Factor is below its dimension, the length of x.
         s += v * unsafe { *x.get_unchecked(c as usize) };
     }
     s
@@ -141,9 +143,11 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     partial.iter().sum()
 }
 
-/// The IC(0) factor L (A ~ L L^T) on the lower-triangle pattern of A.
+/// The lower-triangular factor L of a preconditioner M = L L^T, on (part of) the
+/// lower-triangle pattern of A: IC(0) (A ~ L L^T) or symmetric Gauss-Seidel (see
+/// [`Preconditioner`]).
 #[derive(Debug, Clone, Default)]
-pub struct Ic0 {
+pub struct Factor {
     n: usize,
     row_start: Vec<usize>,
     /// Columns < i, sorted, then the diagonal last.
@@ -209,9 +213,133 @@ impl Part<'_> {
     }
 }
 
-impl Ic0 {
-    pub fn new(a: &Csr) -> Ic0 {
-        Ic0::sparsified(a, 0.0, [0, 0])
+/// The lower triangle of A without the off-diagonal entries weaker than theta max(m_i, m_j)
+/// (see [`Factor::sparsified`]), each row's columns < i in order and then its diagonal, which
+/// takes the dropped entries (row sums kept): (row_start, col, val, diagonal).
+fn lower(a: &Csr, theta: f64, max_off: &[f64]) -> (Vec<usize>, Vec<u32>, Vec<f64>, Vec<f64>) {
+    let n = a.n;
+    // By fixed chunks of rows in parallel, then joined in order.
+    let parts: Vec<(Vec<u32>, Vec<u32>, Vec<f64>, Vec<f64>)> = (0..n.div_ceil(ROW_CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let rows = c * ROW_CHUNK..((c + 1) * ROW_CHUNK).min(n);
+            let nnz = a.row_start[rows.end] - a.row_start[rows.start];
+            let (mut len, mut col, mut val, mut diag) = (
+                Vec::with_capacity(rows.len()),
+                Vec::with_capacity(nnz / 2 + rows.len()),
+                Vec::with_capacity(nnz / 2 + rows.len()),
+                Vec::with_capacity(rows.len()),
+            );
+            for i in rows {
+                let (mut d, mut dropped, start) = (0.0, 0.0, col.len());
+                for e in a.row_start[i]..a.row_start[i + 1] {
+                    let j = a.col[e] as usize;
+                    if j != i && theta > 0.0 && a.val[e].abs() < theta * max2(max_off[i], max_off[j]) {
+                        dropped += a.val[e];
+                        continue;
+                    }
+                    if j < i {
+                        col.push(j as u32);
+                        val.push(a.val[e]);
+                    } else if j == i {
+                        d = a.val[e];
+                    }
+                }
+                d += dropped;
+                diag.push(d);
+                col.push(i as u32);
+                val.push(d);
+                len.push((col.len() - start) as u32);
+            }
+            (len, col, val, diag)
+        })
+        .collect();
+    let nnz = parts.iter().map(|p| p.1.len()).sum();
+    let mut row_start = Vec::with_capacity(n + 1);
+    let (mut col, mut val, mut diag) = (Vec::with_capacity(nnz), Vec::with_capacity(nnz), Vec::with_capacity(n));
+    row_start.push(0);
+    for (len, c, v, d) in parts {
+        for l in len {
+            row_start.push(row_start[row_start.len() - 1] + l as usize);
+        }
+        col.extend_from_slice(&c);
+        val.extend_from_slice(&v);
+        diag.extend_from_slice(&d);
+    }
+    (row_start, col, val, diag)
+}
+
+/// `split` if it holds for the lower pattern (no entry of rows n0..n0+n1 in columns below
+/// n0), else none.
+fn checked_split(row_start: &[usize], col: &[u32], split: [usize; 2]) -> [usize; 2] {
+    let n = row_start.len() - 1;
+    let holds = split[0] + split[1] <= n
+        && (split[0]..split[0] + split[1]).all(|i| {
+            col[row_start[i]..row_start[i + 1]]
+                .iter()
+                .all(|&c| c as usize >= split[0])
+        });
+    if holds {
+        split
+    } else {
+        [0, 0]
+    }
+}
+
+impl Factor {
+    /// IC(0) of A.
+    pub fn new(a: &Csr) -> Factor {
+        Factor::sparsified(a, 0.0, [0, 0])
+    }
+
+    /// The factor `kind` of A (`max_off`: see [`Factor::sparsified_with`]; only IC(0) reads it).
+    pub fn of(a: &Csr, kind: Preconditioner, split: [usize; 2], max_off: &[f64]) -> Factor {
+        match kind {
+            Preconditioner::GaussSeidel => Factor::gauss_seidel(a, split),
+            Preconditioner::Ic0 => Factor::sparsified_with(a, IC_DROP, split, max_off),
+        }
+    }
+
+    /// Symmetric Gauss-Seidel, M = (D + A_L) D^-1 (D + A_L)^T with D the diagonal and A_L the
+    /// strict lower triangle of A: L = (D + A_L) D^-1/2, a scaling of A's own entries, so the
+    /// set-up costs one pass over the lower triangle where IC(0) costs a factorisation. Under
+    /// the coarse level it needs no more iterations than IC(0) (dam break at a/40: `mps` 14.8
+    /// -> 13.3, `mps-hs-hl` 17.5 -> 12.2; a/80: 19.1 -> 17.6, 16.9 -> 12.9); alone, on small
+    /// systems, about 1.4 times as many (a/20: 18.7 -> 26.8) for less time than IC(0)'s
+    /// factorisation costs. Positive definite for any SPD A.
+    pub fn gauss_seidel(a: &Csr, split: [usize; 2]) -> Factor {
+        let (row_start, col, mut val, diag_a) = lower(a, 0.0, &[]);
+        // A's diagonal is positive where A is definite; a pivot that is not is replaced, as in
+        // IC(0).
+        let mut modified = 0;
+        let root: Vec<f64> = diag_a
+            .iter()
+            .map(|&d| {
+                if d > 0.0 && d.is_finite() {
+                    d.sqrt()
+                } else {
+                    modified += 1;
+                    d.abs().max(f64::MIN_POSITIVE).sqrt()
+                }
+            })
+            .collect();
+        let inverse: Vec<f64> = root.iter().map(|r| 1.0 / r).collect();
+        for i in 0..a.n {
+            let hi = row_start[i + 1] - 1;
+            for e in row_start[i]..hi {
+                val[e] *= inverse[col[e] as usize];
+            }
+            val[hi] = root[i];
+        }
+        let split = checked_split(&row_start, &col, split);
+        Factor {
+            n: a.n,
+            row_start,
+            col,
+            val,
+            modified_pivots: modified,
+            split,
+        }
     }
 
     /// IC(0) of a sparsified A: an off-diagonal a_ij is kept if |a_ij| >= theta max(m_i, m_j),
@@ -222,52 +350,17 @@ impl Ic0 {
     ///
     /// `split` = [n0, n1]: rows 0..n0 and n0..n0+n1 have no entries coupling them (see
     /// the struct); [0, 0] for none.
-    pub fn sparsified(a: &Csr, theta: f64, split: [usize; 2]) -> Ic0 {
+    pub fn sparsified(a: &Csr, theta: f64, split: [usize; 2]) -> Factor {
         let max_off = if theta > 0.0 { max_off(a) } else { Vec::new() };
-        Ic0::sparsified_with(a, theta, split, &max_off)
+        Factor::sparsified_with(a, theta, split, &max_off)
     }
 
-    /// [`Ic0::sparsified`] with the rows' largest off-diagonal magnitudes given ([`max_off`];
+    /// [`Factor::sparsified`] with the rows' largest off-diagonal magnitudes given ([`max_off`];
     /// may be empty if theta = 0).
-    pub fn sparsified_with(a: &Csr, theta: f64, split: [usize; 2], max_off: &[f64]) -> Ic0 {
+    pub fn sparsified_with(a: &Csr, theta: f64, split: [usize; 2], max_off: &[f64]) -> Factor {
         let n = a.n;
-        let mut row_start = Vec::with_capacity(n + 1);
-        let mut col = Vec::with_capacity(a.col.len() / 2 + n);
-        let mut val = Vec::with_capacity(a.col.len() / 2 + n);
-        let mut diag_a = Vec::with_capacity(n);
-        row_start.push(0);
-        for i in 0..n {
-            let (mut d, mut dropped) = (0.0, 0.0);
-            for e in a.row_start[i]..a.row_start[i + 1] {
-                let j = a.col[e] as usize;
-                if j != i && theta > 0.0 && a.val[e].abs() < theta * max2(max_off[i], max_off[j]) {
-                    dropped += a.val[e];
-                    continue;
-                }
-                if j < i {
-                    col.push(j as u32);
-                    val.push(a.val[e]);
-                } else if j == i {
-                    d = a.val[e];
-                }
-            }
-            d += dropped;
-            diag_a.push(d);
-            col.push(i as u32);
-            val.push(d);
-            row_start.push(col.len());
-        }
-        // The split must hold (no entry of rows n0..n0+n1 in columns below n0); else none.
-        let split = if split[0] + split[1] <= n
-            && (split[0]..split[0] + split[1]).all(|i| {
-                col[row_start[i]..row_start[i + 1]]
-                    .iter()
-                    .all(|&c| c as usize >= split[0])
-            }) {
-            split
-        } else {
-            [0, 0]
-        };
+        let (row_start, col, mut val, diag_a) = lower(a, theta, max_off);
+        let split = checked_split(&row_start, &col, split);
         let part = Part {
             row_start: &row_start,
             col: &col,
@@ -281,7 +374,7 @@ impl Ic0 {
             || part.factor(split[0]..split[0] + split[1], v1, e0),
         );
         let modified = m0 + m1 + part.factor(split[0] + split[1]..n, &mut val, 0);
-        Ic0 {
+        Factor {
             n,
             row_start,
             col,
@@ -355,7 +448,7 @@ impl Ic0 {
 }
 
 /// The preconditioner is IC(0) of A without its couplings weaker than this fraction of the
-/// rows' strongest (compensated on the diagonal, see [`Ic0::sparsified`]): with the default
+/// rows' strongest (compensated on the diagonal, see [`Factor::sparsified`]): with the default
 /// Laplacian radius of 4 spacings the factorisation and the triangular solves get much cheaper,
 /// for more iterations (dam break, 1 thread: `mps` 26 -> 37 at a/40, 56 -> 72 at a/80;
 /// `mps-hs-hl`, whose 1/r^3 kernel puts more weight on the far pairs, 26 -> 57 and 57 -> 95),
@@ -411,33 +504,52 @@ impl Out {
     }
 }
 
-/// Solve A x = b by ICCG from the initial guess in `x`, to ||b - A x|| <= tol ||b||.
-pub fn iccg(a: &Csr, b: &[f64], x: &mut [f64], tol: f64, max_iter: u32) -> SolveReport {
-    iccg_split(a, b, x, tol, max_iter, [0, 0])
+/// How a pressure solve runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolveOptions {
+    /// Stop at ||b - A x|| <= tolerance ||b||.
+    pub tolerance: f64,
+    pub max_iterations: u32,
+    pub preconditioner: Preconditioner,
+    /// The coarse level of [`crate::deflation`]: None (the default) from [`DEFLATE_MIN`]
+    /// unknowns on.
+    pub deflate: Option<bool>,
+}
+
+impl SolveOptions {
+    /// The default preconditioner, the coarse level from [`DEFLATE_MIN`] unknowns on.
+    pub fn new(tolerance: f64, max_iterations: u32) -> SolveOptions {
+        SolveOptions {
+            tolerance,
+            max_iterations,
+            preconditioner: Preconditioner::default(),
+            deflate: None,
+        }
+    }
+
+    pub fn preconditioner(self, preconditioner: Preconditioner) -> SolveOptions {
+        SolveOptions { preconditioner, ..self }
+    }
+
+    pub fn deflate(self, deflate: bool) -> SolveOptions {
+        SolveOptions {
+            deflate: Some(deflate),
+            ..self
+        }
+    }
 }
 
 /// From this many unknowns on the CG gets the coarse level (see [`crate::deflation`]): below,
 /// it costs about what it saves (dam break a/20, ~800 unknowns: 20 -> 13.5 iterations, the
-/// same time; a/40, ~3200: 36 -> 17, 10-30 % less solve time).
+/// same time; a/40, ~3200: 36 -> 17, 10-30 % less solve time; measured with IC(0)).
 pub const DEFLATE_MIN: usize = 1500;
 
-/// [`iccg`] with the unknowns in two uncoupled parts and a separator (see [`Ic0`]'s `split`):
-/// rows 0..split[0] and split[0]..split[0] + split[1] have no entries between them. With the
-/// coarse level from [`DEFLATE_MIN`] unknowns on.
-pub fn iccg_split(a: &Csr, b: &[f64], x: &mut [f64], tol: f64, max_iter: u32, split: [usize; 2]) -> SolveReport {
-    iccg_with(a, b, x, tol, max_iter, split, a.n >= DEFLATE_MIN)
-}
-
-/// [`iccg_split`] with the choice of deflation made by the caller.
-pub fn iccg_with(
-    a: &Csr,
-    b: &[f64],
-    x: &mut [f64],
-    tol: f64,
-    max_iter: u32,
-    split: [usize; 2],
-    deflate: bool,
-) -> SolveReport {
+/// Solve A x = b by preconditioned conjugate gradients from the initial guess in `x`, the
+/// unknowns in two uncoupled parts and a separator (see [`Factor`]'s `split`; [0, 0] for
+/// none): rows 0..split[0] and split[0]..split[0] + split[1] have no entries between them.
+pub fn pcg(a: &Csr, b: &[f64], x: &mut [f64], opts: &SolveOptions, split: [usize; 2]) -> SolveReport {
+    let (tol, max_iter) = (opts.tolerance, opts.max_iterations);
+    let deflate = opts.deflate.unwrap_or(a.n >= DEFLATE_MIN);
     let n = a.n;
     let bnorm = dot(b, b).sqrt();
     if n == 0 || bnorm == 0.0 {
@@ -451,14 +563,19 @@ pub fn iccg_with(
         };
     }
     let t0 = std::time::Instant::now();
-    let max_off = max_off(a);
+    let kind = opts.preconditioner;
+    let max_off = if deflate || kind == Preconditioner::Ic0 {
+        max_off(a)
+    } else {
+        Vec::new()
+    };
     let (m, defl) = if deflate {
         rayon::join(
-            || Ic0::sparsified_with(a, IC_DROP, split, &max_off),
+            || Factor::of(a, kind, split, &max_off),
             || Deflation::new(a, STRENGTH, &max_off),
         )
     } else {
-        (Ic0::sparsified_with(a, IC_DROP, split, &max_off), None)
+        (Factor::of(a, kind, split, &max_off), None)
     };
     let factor_seconds = t0.elapsed().as_secs_f64();
     let coarse = defl.as_ref().map_or(0, Deflation::unknowns);
@@ -594,7 +711,7 @@ unsafe impl Sync for Slot {}
 /// The state the CG lanes share (vectors written through disjoint ranges between barriers).
 struct Lanes<'a> {
     a: &'a Csr,
-    m: &'a Ic0,
+    m: &'a Factor,
     /// The coarse level, if the directions are deflated.
     defl: Option<&'a Deflation>,
     n: usize,
@@ -803,7 +920,13 @@ mod tests {
         let mut b = vec![0.0; a.n];
         a.mul(&exact, &mut b);
         let mut x = vec![0.0; a.n];
-        let rep = iccg(&a, &b, &mut x, 1e-12, 500);
+        let rep = pcg(
+            &a,
+            &b,
+            &mut x,
+            &SolveOptions::new(1e-12, 500).preconditioner(Preconditioner::Ic0),
+            [0, 0],
+        );
         assert!(rep.converged, "{rep:?}");
         assert_eq!(m_pivots(&a), 0);
         let err = x.iter().zip(&exact).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
@@ -848,20 +971,23 @@ mod tests {
         let exact: Vec<f64> = (0..a.n).map(|k| ((k * 7919) % 101) as f64 / 101.0).collect();
         let mut b = vec![0.0; a.n];
         a.mul(&exact, &mut b);
-        for split in [[20 * m, 20 * m], [0, 0]] {
+        for kind in [Preconditioner::Ic0, Preconditioner::GaussSeidel] {
+            let opts = SolveOptions::new(1e-12, 500).preconditioner(kind);
+            for split in [[20 * m, 20 * m], [0, 0]] {
+                let mut x = vec![0.0; a.n];
+                let rep = pcg(&a, &b, &mut x, &opts, split);
+                assert!(rep.converged, "{kind:?}: {rep:?}");
+                let err = x.iter().zip(&exact).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
+                assert!(err < 1e-9, "{kind:?}, split {split:?}: max error {err}");
+            }
+            // A wrong split (rows of the second part coupled to the first) falls back to none.
             let mut x = vec![0.0; a.n];
-            let rep = iccg_split(&a, &b, &mut x, 1e-12, 500, split);
-            assert!(rep.converged, "{rep:?}");
-            let err = x.iter().zip(&exact).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
-            assert!(err < 1e-9, "split {split:?}: max error {err}");
+            assert!(pcg(&a, &b, &mut x, &opts, [10 * m, 20 * m]).converged);
         }
-        // A wrong split (rows of the second part coupled to the first) falls back to none.
-        let mut x = vec![0.0; a.n];
-        assert!(iccg_split(&a, &b, &mut x, 1e-12, 500, [10 * m, 20 * m]).converged);
     }
 
     fn m_pivots(a: &Csr) -> usize {
-        Ic0::new(a).modified_pivots
+        Factor::new(a).modified_pivots
     }
 
     /// An MPS-like pressure matrix on an m x m lattice: weights re/r - 1 for r < re (in
@@ -909,7 +1035,7 @@ mod tests {
 
     /// The balancing preconditioner that deflated CG is equivalent to:
     /// (I - Q A) M^-1 (I - A Q) r + Q r, Q = Z E^-1 Z^T.
-    fn balancing(a: &Csr, m: &Ic0, d: &Deflation, r: &[f64]) -> Vec<f64> {
+    fn balancing(a: &Csr, m: &Factor, d: &Deflation, r: &[f64]) -> Vec<f64> {
         let q = |v: &[f64]| {
             let mut y = vec![0.0; d.unknowns()];
             d.restrict(v, &mut y);
@@ -931,8 +1057,16 @@ mod tests {
     #[test]
     fn the_deflated_preconditioner_is_symmetric_positive_definite() {
         let a = mps_like(40, 4.0);
-        let m = Ic0::sparsified(&a, IC_DROP, [0, 0]);
-        let Some(d) = Deflation::new(&a, STRENGTH, &max_off(&a)) else {
+        for m in [
+            Factor::sparsified(&a, IC_DROP, [0, 0]),
+            Factor::gauss_seidel(&a, [0, 0]),
+        ] {
+            balancing_is_spd(&a, &m);
+        }
+    }
+
+    fn balancing_is_spd(a: &Csr, m: &Factor) {
+        let Some(d) = Deflation::new(a, STRENGTH, &max_off(a)) else {
             panic!("no coarse level")
         };
         assert!(
@@ -947,7 +1081,7 @@ mod tests {
             let v: Vec<f64> = (0..a.n)
                 .map(|k| (((k + 7 * seed) * 104_729) % 97) as f64 / 48.0 - 1.0)
                 .collect();
-            let (mu, mv) = (balancing(&a, &m, &d, &u), balancing(&a, &m, &d, &v));
+            let (mu, mv) = (balancing(a, m, &d, &u), balancing(a, m, &d, &v));
             assert!(dot(&u, &mu) > 0.0 && dot(&v, &mv) > 0.0);
             let (uv, vu) = (dot(&u, &mv), dot(&v, &mu));
             assert!(
@@ -962,8 +1096,8 @@ mod tests {
         let a = mps_like(50, 4.0);
         let b = rhs(&a);
         let (mut x0, mut x1) = (vec![0.0; a.n], vec![0.0; a.n]);
-        let r0 = iccg_with(&a, &b, &mut x0, 1e-11, 2000, [0, 0], false);
-        let r1 = iccg_with(&a, &b, &mut x1, 1e-11, 2000, [0, 0], true);
+        let r0 = pcg(&a, &b, &mut x0, &SolveOptions::new(1e-11, 2000).deflate(false), [0, 0]);
+        let r1 = pcg(&a, &b, &mut x1, &SolveOptions::new(1e-11, 2000).deflate(true), [0, 0]);
         assert!(r0.converged && r1.converged && r1.coarse > 0, "{r0:?} {r1:?}");
         let big = x0.iter().fold(0.0f64, |s, v| s.max(v.abs()));
         let err = x0.iter().zip(&x1).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
@@ -978,19 +1112,20 @@ mod tests {
         let a = mps_like_with(40, 4.0, false, 1e-10);
         let b: Vec<f64> = rhs(&a).iter().map(|v| v - 1.5).collect();
         let (mut x0, mut x1) = (vec![0.0; a.n], vec![0.0; a.n]);
-        let r0 = iccg_with(&a, &b, &mut x0, 1e-9, 2000, [0, 0], false);
-        let r1 = iccg_with(&a, &b, &mut x1, 1e-9, 2000, [0, 0], true);
+        let r0 = pcg(&a, &b, &mut x0, &SolveOptions::new(1e-9, 2000).deflate(false), [0, 0]);
+        let r1 = pcg(&a, &b, &mut x1, &SolveOptions::new(1e-9, 2000).deflate(true), [0, 0]);
         assert!(r0.converged && r1.converged, "{r0:?} {r1:?}");
         assert!(r1.iterations < r0.iterations, "{r0:?} {r1:?}");
     }
 
-    /// Iterations to 1e-9 on the m x m MPS-like matrix, IC(0) and deflated.
-    fn iterations(m: usize) -> [u32; 2] {
+    /// Iterations to 1e-9 on the m x m MPS-like matrix, one-level and deflated.
+    fn iterations(m: usize, kind: Preconditioner) -> [u32; 2] {
         let a = mps_like(m, 4.0);
         let b = rhs(&a);
         [false, true].map(|deflate| {
             let mut x = vec![0.0; a.n];
-            let rep = iccg_with(&a, &b, &mut x, 1e-9, 2000, [0, 0], deflate);
+            let opts = SolveOptions::new(1e-9, 2000).preconditioner(kind).deflate(deflate);
+            let rep = pcg(&a, &b, &mut x, &opts, [0, 0]);
             assert!(rep.converged, "{m}: {rep:?}");
             rep.iterations
         })
@@ -998,16 +1133,18 @@ mod tests {
 
     #[test]
     fn deflated_iterations_grow_slowly_with_size() {
-        let [ic32, d32] = iterations(32);
-        let [ic128, d128] = iterations(128);
-        println!("iterations 32^2: IC(0) {ic32}, deflated {d32}; 128^2: IC(0) {ic128}, deflated {d128}");
-        // IC(0) triples (16 -> 49); deflated CG 12 -> 19 (with 49 aggregates the smallest grid
-        // is mostly boundary: the count levels off with size, see docs/fluid.md).
-        assert!(d128 as f64 <= 1.75 * d32 as f64, "deflated: {d32} -> {d128}");
-        assert!(
-            ic128 as f64 > 1.75 * ic32 as f64,
-            "IC(0) would pass too: {ic32} -> {ic128}"
-        );
+        for kind in [Preconditioner::Ic0, Preconditioner::GaussSeidel] {
+            let [one32, d32] = iterations(32, kind);
+            let [one128, d128] = iterations(128, kind);
+            println!("{kind:?} iterations 32^2: one level {one32}, deflated {d32}; 128^2: one level {one128}, deflated {d128}");
+            // One level triples (IC(0) 16 -> 49); deflated CG 12 -> 19 (with 49 aggregates the
+            // smallest grid is mostly boundary: the count levels off with size, docs/fluid.md).
+            assert!(d128 as f64 <= 1.75 * d32 as f64, "{kind:?} deflated: {d32} -> {d128}");
+            assert!(
+                one128 as f64 > 1.75 * one32 as f64,
+                "{kind:?}: one level would pass too: {one32} -> {one128}"
+            );
+        }
     }
 
     #[test]
@@ -1020,7 +1157,7 @@ mod tests {
             let Ok(pool) = pool else { panic!("thread pool") };
             pool.install(|| {
                 let mut x = vec![0.0; a.n];
-                let rep = iccg_with(&a, &b, &mut x, 1e-9, 2000, [0, 0], true);
+                let rep = pcg(&a, &b, &mut x, &SolveOptions::new(1e-9, 2000).deflate(true), [0, 0]);
                 (rep.iterations, x.iter().map(|v| v.to_bits()).collect::<Vec<u64>>())
             })
         };

@@ -26,7 +26,7 @@ pub enum FluidError {
         quantity: &'static str,
     },
     #[error(
-        "step {step}: the pressure solve (ICCG) did not converge in {iterations} iterations: relative residual \
+        "step {step}: the pressure solve (preconditioned CG) did not converge in {iterations} iterations: relative residual \
          {residual:e} > fluid.tolerance = {tolerance:e} ({unknowns} unknowns)"
     )]
     PpeNotConverged {

@@ -65,11 +65,14 @@ pub struct FluidSection {
     pub r_e_laplacian: f64,
     /// Free-surface threshold: a particle with n* < beta n0 gets p = 0. Default 0.97.
     pub beta: f64,
-    /// Relative residual ||b - A p|| / ||b|| at which the pressure solve (ICCG) stops.
+    /// Relative residual ||b - A p|| / ||b|| at which the pressure solve stops.
     /// Default 1e-9.
     pub tolerance: f64,
-    /// ICCG iteration limit per step; reaching it is an error. Default 2000.
+    /// Pressure-solve iteration limit per step; reaching it is an error. Default 2000.
     pub max_iterations: u32,
+    /// The preconditioner of the pressure solve's conjugate gradients: `gauss-seidel`
+    /// (default) or `ic0` (see [`Preconditioner`]).
+    pub preconditioner: Preconditioner,
     /// Courant limit: dt * u_max / l0 <= courant. Default 0.2.
     pub courant: f64,
     /// false (default): every step is `time.dt`, checked against the Courant and viscous
@@ -124,6 +127,20 @@ pub struct FluidSection {
     /// key. Default: twice the steepest rise of eta0.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub membrane_rise: Option<f64>,
+}
+
+/// The preconditioner M = L L^T of the pressure CG (L lower triangular); from a few thousand
+/// unknowns on, a coarse level over aggregates of particles is added to either.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Preconditioner {
+    /// Symmetric Gauss-Seidel (SSOR with omega = 1): L = (D + A_L) D^-1/2 from A's own
+    /// entries, no factorisation to pay each step.
+    #[default]
+    GaussSeidel,
+    /// Incomplete Cholesky IC(0) of A without its weakest couplings (row sums kept): fewer
+    /// iterations on small systems, a factorisation each step.
+    Ic0,
 }
 
 /// A rigid rod hanging from a hinge on the membrane, free only to rotate about it (the hinge
@@ -228,6 +245,7 @@ impl Default for FluidSection {
             beta: 0.97,
             tolerance: 1e-9,
             max_iterations: 2000,
+            preconditioner: Preconditioner::default(),
             courant: 0.2,
             adaptive_dt: false,
             periodic_x: None,
