@@ -10,6 +10,14 @@ pub fn weight(r: f64, re: f64) -> f64 {
     }
 }
 
+/// Whether a pair at squared distance r2 is surely outside radius re (whatever the rounding of
+/// sqrt(r2)): a test before the square root, which the weights then repeat exactly, so that a
+/// loop may skip the far pairs of its neighbour list without changing a bit.
+#[inline]
+pub fn beyond(r2: f64, re: f64) -> bool {
+    r2 > re * re * (1.0 + 1e-12)
+}
+
 /// Kernel of Khayyer & Gotoh's (2010) higher-order Laplacian in 2-D: w'' - w'/r = 3 r_e / r^3
 /// for the weight above (before normalisation).
 #[inline]

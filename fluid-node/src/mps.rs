@@ -45,7 +45,7 @@ use crate::cells::{Domain, Neighbours, SearchError, CHUNK};
 use crate::diagnostics::{StageTimes, StepDiagnostics};
 use crate::geometry;
 use crate::interface::{InterfaceSpec, MembraneBoundary, Placed};
-use crate::kernel::{weight, Reference};
+use crate::kernel::{beyond, weight, Reference};
 use crate::particles::{Kind, Particles};
 use crate::ppe::{pcg, Csr, SolveOptions};
 use crate::rigid::Valve;
@@ -386,10 +386,15 @@ impl<S: Scheme> Mps<S> {
                 let (xi, vi) = (x0[i], v0[i]);
                 let fluid = kind[i].moves_with_flow();
                 let (mut n_now, mut lap) = (0.0, [0.0, 0.0]);
+                let reach = if fluid { k.re.max(k.re_lap) } else { k.re };
                 for &j in nb.of(i) {
                     let j = j as usize;
                     let d = domain.delta(xi, x0[j]);
-                    let r = (d[0] * d[0] + d[1] * d[1]).sqrt();
+                    let r2 = d[0] * d[0] + d[1] * d[1];
+                    if beyond(r2, reach) {
+                        continue;
+                    }
+                    let r = r2.sqrt();
                     // weight(r, re) and weight(r, re_lap) with one division.
                     let inv = if r > 0.0 { 1.0 / r } else { 0.0 };
                     if r < k.re && r > 0.0 {
@@ -495,9 +500,11 @@ impl<S: Scheme> Mps<S> {
                 for &j in nb.near(i) {
                     let d = domain.delta(xs[i], xs[j as usize]);
                     let r2 = d[0] * d[0] + d[1] * d[1];
-                    ns += weight(r2.sqrt(), k.re);
                     if fluid {
                         rmin2 = rmin2.min(r2);
+                    }
+                    if !beyond(r2, k.re) {
+                        ns += weight(r2.sqrt(), k.re);
                     }
                 }
                 (ns, rmin2)
@@ -583,7 +590,11 @@ impl<S: Scheme> Mps<S> {
                             continue;
                         }
                         let d = domain.delta(xs[i], xs[j]);
-                        let a = scheme.laplacian_weight((d[0] * d[0] + d[1] * d[1]).sqrt(), &k);
+                        let r2 = d[0] * d[0] + d[1] * d[1];
+                        if beyond(r2, k.re_lap) {
+                            continue;
+                        }
+                        let a = scheme.laplacian_weight(r2.sqrt(), &k);
                         if a == 0.0 {
                             continue;
                         }
@@ -761,6 +772,9 @@ impl<S: Scheme> Mps<S> {
                     }
                     let d = domain.delta(xs[i], xs[j]);
                     let r2 = d[0] * d[0] + d[1] * d[1];
+                    if beyond(r2, k.re) {
+                        continue;
+                    }
                     let w = weight(r2.sqrt(), k.re);
                     if w > 0.0 {
                         let q = w / r2;

@@ -26,7 +26,7 @@
 //! Gotoh (2008), which vanishes for a linear pressure on a full neighbourhood, so it cannot
 //! hold a column of water at rest.
 
-use crate::kernel::{weight_hl, Reference};
+use crate::kernel::{beyond, weight_hl, Reference};
 use crate::mps::{Scheme, SourceInput};
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -59,6 +59,9 @@ impl Scheme for HsHl {
             let j = j as usize;
             let d = s.domain.delta(xi, s.pos[j]);
             let r2 = d[0] * d[0] + d[1] * d[1];
+            if beyond(r2, k.re) {
+                continue;
+            }
             let r = r2.sqrt();
             if r < k.re && r > 0.0 {
                 let vj = flow(j);
