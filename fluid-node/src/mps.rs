@@ -16,7 +16,9 @@
 //!    Koshizuka's textbook model, velocities of the partners from before the stage, so the
 //!    result does not depend on the order);
 //! 4. number density n* at x* (the lists are rebuilt if a particle moved more than half the
-//!    skin); pressure-carrying particles (fluid, wall) with n* < beta n0 are on the free
+//!    skin), with its own radius `fluid.r_e_density` (3.1 spacings for `mps`, as MPS-Basic;
+//!    the gradient keeps r_e = 2.1) and its own lattice value n0;
+//!    pressure-carrying particles (fluid, wall) with n* < beta n0 are on the free
 //!    surface and get p = 0 (Dirichlet), unless `fluid.free_surface` is off (a fluid enclosed by
 //!    a membrane); dummies carry no pressure, except a membrane column's dummies beside a
 //!    higher column's fluid (steep edges, [`MembraneBoundary::side_walls`]); in a sealed fluid a
@@ -36,7 +38,12 @@
 //! What a variant changes is a [`Scheme`]: the pressure Laplacian's kernel, the source b, the
 //! wall condition of the pressure equation and the normalisation of the gradient.
 //! [`Standard`] is the 1996 method with the textbook's relaxation of the source:
-//! b = relaxation rho/h^2 (n* - n0)/n0, the Laplacian 2d/(lambda n0) sum (p_j - p_i) w, dummies
+//! b = relaxation rho/h^2 (n* - n0)/n0 (n* and n0 with the number-density radius, 3.1
+//! spacings by default: MPS-Basic's value; the 1996 paper's 2.1 makes the source, which sees
+//! about 12 neighbours, turn the particles' jitter into a pressure noise of 0.4 rho g H in the
+//! hydrostatic tank, and with negative pressures clipped the mean bottom pressure reads 2.6 %
+//! high; 3.1 brings the noise to 0.1 and the level to the -0.5 l0/H of p = 0 at the top
+//! particle's centre), the Laplacian 2d/(lambda n0) sum (p_j - p_i) w, dummies
 //! left out of the pressure equation, the gradient d/n0 sum (p_j - p_min,i) x_ij/|x_ij|^2 w
 //! with p_min,i the smallest pressure around i.
 
@@ -68,6 +75,8 @@ pub struct Params {
     pub gravity: [f64; 2],
     pub re: f64,
     pub re_lap: f64,
+    /// Radius of the number density n* of the source and the free-surface test (spacings).
+    pub re_density: f64,
     pub beta: f64,
     pub tolerance: f64,
     pub max_iterations: u32,
@@ -94,6 +103,7 @@ impl Params {
             gravity: s.gravity,
             re: s.r_e,
             re_lap: s.r_e_laplacian,
+            re_density: s.density_radius(),
             beta: s.beta,
             tolerance: s.tolerance,
             max_iterations: s.max_iterations,
@@ -111,12 +121,14 @@ impl Params {
 }
 
 /// What the source term of a particle may read (all at the predicted state x*, v*, except
-/// `n_now`, the number density at x^n).
+/// `n_now`, the number density at x^n with r_e). `n_star` is taken with the number-density
+/// radius `Params::re_density`, and `n0_star` is its lattice value.
 pub struct SourceInput<'a> {
     pub kind: &'a [Kind],
     pub pos: &'a [[f64; 2]],
     pub vel: &'a [[f64; 2]],
     pub n_star: &'a [f64],
+    pub n0_star: f64,
     pub n_now: &'a [f64],
     pub nb: &'a Neighbours,
     pub domain: &'a Domain,
@@ -163,7 +175,7 @@ impl Scheme for Standard {
     }
 
     fn source(&self, i: usize, s: &SourceInput) -> f64 {
-        let n0 = s.reference.n0;
+        let n0 = s.n0_star;
         s.params.relaxation * s.params.rho / (s.dt * s.dt) * (s.n_star[i] - n0) / n0
     }
 }
@@ -190,6 +202,8 @@ pub struct Mps<S: Scheme> {
     scheme: S,
     params: Params,
     reference: Reference,
+    /// n0 of the number density n* (radius `params.re_density`).
+    n0_star: f64,
     domain: Domain,
     particles: Particles,
     time: f64,
@@ -242,6 +256,7 @@ impl<S: Scheme> Mps<S> {
         }
         let params = Params::from_section(section, interface.is_some());
         let reference = Reference::new(params.l0, params.re, params.re_lap);
+        let n0_star = Reference::new(params.l0, params.re_density, params.re_density).n0;
         let interface = interface.map(|spec| {
             MembraneBoundary::build(
                 spec,
@@ -286,7 +301,8 @@ impl<S: Scheme> Mps<S> {
             moving: Vec::new(),
             loads,
             scheme,
-            search_radius: (params.re.max(params.re_lap) + NEIGHBOUR_SKIN) * params.l0,
+            search_radius: (params.re.max(params.re_lap).max(params.re_density) + NEIGHBOUR_SKIN) * params.l0,
+            n0_star,
             near_radius: (params.re + NEIGHBOUR_SKIN) * params.l0,
             params,
             reference,
@@ -480,6 +496,11 @@ impl<S: Scheme> Mps<S> {
         if let Some(b) = &self.interface {
             b.side_walls(&xs, &mut capable);
         }
+        // n* with its own radius: the near lists (r_e plus the skin) if that is enough, else the
+        // full lists (the largest radius plus the skin).
+        let re_star = prm.re_density * prm.l0;
+        let n0_star = self.n0_star;
+        let wide = re_star > k.re;
         let star: Vec<(f64, f64)> = (0..n)
             .into_par_iter()
             .with_min_len(CHUNK)
@@ -489,10 +510,10 @@ impl<S: Scheme> Mps<S> {
                 }
                 let (mut ns, mut rmin2) = (0.0, f64::INFINITY);
                 let fluid = kind[i].moves_with_flow();
-                for &j in nb.near(i) {
+                for &j in if wide { nb.of(i) } else { nb.near(i) } {
                     let d = domain.delta(xs[i], xs[j as usize]);
                     let r2 = d[0] * d[0] + d[1] * d[1];
-                    ns += weight(r2.sqrt(), k.re);
+                    ns += weight(r2.sqrt(), re_star);
                     if fluid {
                         rmin2 = rmin2.min(r2);
                     }
@@ -503,7 +524,7 @@ impl<S: Scheme> Mps<S> {
         let n_star: Vec<f64> = star.iter().map(|s| s.0).collect();
         let rmin2 = star.iter().map(|s| s.1).fold(f64::INFINITY, f64::min);
         acc.min_distance = acc.min_distance.min(rmin2.sqrt() / prm.l0);
-        let threshold = prm.beta * k.n0;
+        let threshold = prm.beta * n0_star;
         let surface = prm.free_surface;
         // In a sealed fluid a boundary particle carries a pressure only with a fluid particle
         // within the Laplacian radius: the floor under a dry membrane, and the dry membrane on
@@ -638,6 +659,7 @@ impl<S: Scheme> Mps<S> {
             pos: &xs,
             vel: &vs,
             n_star: &n_star,
+            n0_star,
             n_now: &n_now,
             nb: &nb,
             domain: &domain,

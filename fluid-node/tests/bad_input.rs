@@ -98,6 +98,8 @@ fn kernel_radius_below_one_spacing_is_rejected() {
     expect(&text, "fluid.r_e", &["more than one spacing"]);
     let text = format!("{BASE}r_e_laplacian = 1.0\n{}{TANK}", block([0.0, 0.2], [0.0, 0.1]));
     expect(&text, "fluid.r_e_laplacian", &["more than one spacing"]);
+    let text = format!("{BASE}r_e_density = 0.9\n{}{TANK}", block([0.0, 0.2], [0.0, 0.1]));
+    expect(&text, "fluid.r_e_density", &["more than one spacing"]);
 }
 
 #[test]
@@ -309,11 +311,11 @@ fn a_bad_membrane_rise_is_rejected() {
 #[test]
 fn a_membrane_steeper_than_its_columns_is_an_error_naming_membrane_rise() {
     let base = format!("{DROP}[[fluid.blocks]]\nx = [0.0, 2.0]\ny = [0.0, 0.3]\nunder_membrane = true\n");
-    // The parabola's steepest column step is 1.14 spacings: columns for 2.28 (3 more dummies,
-    // a rise of 5 spacings at most).
-    // A jump of 12 spacings over one element: two column steps of 6.
+    // The parabola's steepest column step is 1.14 spacings: columns for 2.28 (3 more dummies
+    // on the 4 boundary layers of `mps`, a rise of 6 spacings at most).
+    // A jump of 14 spacings over one element: two column steps of 7.
     let steep: Vec<f64> = (0..=80)
-        .map(|i| if (30..50).contains(&i) { 0.3 } else { 0.0 })
+        .map(|i| if (30..50).contains(&i) { 0.35 } else { 0.0 })
         .collect();
     let zeros = vec![0.0; 81];
     for (rise, ok) in [(None, false), (Some(8.0), true)] {
@@ -328,13 +330,13 @@ fn a_membrane_steeper_than_its_columns_is_an_error_naming_membrane_rise() {
         let spec = fluid_node::node::interface_of(&scene).unwrap().expect("coupled");
         let mut f = fluid_node::build_coupled(&scene.fluid, scene.time.dt, Some(spec)).unwrap();
         match f.set_interface(&steep, &zeros) {
-            Ok(()) => assert!(ok, "a rise of 6 spacings passed columns built for 5"),
+            Ok(()) => assert!(ok, "a rise of 7 spacings passed columns built for 6"),
             Err(e) => {
                 println!("{e}");
                 assert!(!ok, "{e}");
                 let msg = e.to_string();
                 assert!(
-                    msg.contains("fluid.membrane_rise") && msg.contains("6.00 spacings"),
+                    msg.contains("fluid.membrane_rise") && msg.contains("7.00 spacings"),
                     "{msg}"
                 );
             }

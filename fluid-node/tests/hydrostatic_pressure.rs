@@ -82,9 +82,10 @@ fn hydrostatic_pressure_mps_hs_hl_within_2_percent() {
     check("mps-hs-hl", 0.02, 0.2, 0.02);
 }
 
-/// Standard MPS: its pressure is noisy and the column swells by about 2.5 % of H (seen at
-/// 40 and at 80 layers alike), so the bottom pressure reads about 3 % high: the bound is 5 %.
+/// Standard MPS, with its number density (source and free-surface test) over 3.1 spacings as
+/// MPS-Basic's: with the gradient's 2.1 instead (`fluid.r_e_density = 2.1`) its pressure noise
+/// is four times larger, clipped at 0 on the surface layers, and the bottom reads 2.6 % high.
 #[test]
-fn hydrostatic_pressure_mps_within_5_percent() {
-    check("mps", 0.05, 0.4, 0.1);
+fn hydrostatic_pressure_mps_within_2_percent() {
+    check("mps", 0.02, 0.4, 0.1);
 }
