@@ -16,8 +16,8 @@
 //!    Koshizuka's textbook model, velocities of the partners from before the stage, so the
 //!    result does not depend on the order);
 //! 4. number density n* at x* (the lists are rebuilt if a particle moved more than half the
-//!    skin), with its own radius `fluid.r_e_density` (3.1 spacings for `mps`, as MPS-Basic;
-//!    the gradient keeps r_e = 2.1) and its own lattice value n0;
+//!    skin), with its own radius `fluid.r_e_density` (3.1 spacings, as MPS-Basic; the
+//!    gradient keeps r_e = 2.1) and its own lattice value n0;
 //!    pressure-carrying particles (fluid, wall) with n* < beta n0 are on the free
 //!    surface and get p = 0 (Dirichlet), unless `fluid.free_surface` is off (a fluid enclosed by
 //!    a membrane); dummies carry no pressure, except a membrane column's dummies beside a
@@ -105,7 +105,7 @@ impl Params {
             gravity: s.gravity,
             re: s.r_e,
             re_lap: s.r_e_laplacian,
-            re_density: s.density_radius(),
+            re_density: s.r_e_density,
             beta: s.beta,
             tolerance: s.tolerance,
             max_iterations: s.max_iterations,

@@ -26,7 +26,7 @@
 //! count in the number density); the number of layers follows from the radii so that a wall
 //! particle and a fluid particle next to the wall see a full neighbourhood:
 //! `max(ceil(r_e), ceil(r_e_density), ceil(r_e_laplacian - 1))` layers in all (4 for the
-//! defaults of `mps`, whose number density reaches 3.1 spacings; 3 for `mps-hs-hl`).
+//! defaults: the number density reaches 3.1 spacings).
 
 use crate::scene::SceneError;
 use serde::{Deserialize, Serialize};
@@ -40,9 +40,9 @@ pub const MAX_PARTICLES: usize = 5_000_000;
 /// The particle search radius is the largest kernel radius plus this skin, in spacings.
 pub const NEIGHBOUR_SKIN: f64 = 0.5;
 
-/// The default number-density radius of `mps` (`fluid.r_e_density`), in spacings: MPS-Basic's
+/// The default number-density radius (`fluid.r_e_density`), in spacings: MPS-Basic's
 /// (github.com/MPS-Basic/MPS-Basic, `radiusRatioForNumberDensity` of its examples).
-pub const MPS_DENSITY_RADIUS: f64 = 3.1;
+pub const DENSITY_RADIUS: f64 = 3.1;
 
 /// The explicit viscosity step is stable for `dt <= VISCOUS_NUMBER * rho * l0^2 / mu`
 /// (the MPS Laplacian's largest eigenvalue is at most 8/lambda and lambda >= l0^2, so any
@@ -69,13 +69,13 @@ pub struct FluidSection {
     /// (Koshizuka & Oka 1996).
     pub r_e_laplacian: f64,
     /// Kernel radius of the number density n* that the pressure equation's source and the
-    /// free-surface test (n* < beta n0) read, in spacings. Default: 3.1 for `mps` (the radius
-    /// MPS-Basic's standard MPS uses for the number density; with the gradient's 2.1 the
-    /// density source turns each particle's jitter into a pressure noise of about 0.4 rho g H
-    /// in the hydrostatic tank, 0.1 with 3.1), `r_e` for `mps-hs-hl` (its source is the
-    /// velocity divergence; the density radius only sets its free-surface test).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub r_e_density: Option<f64>,
+    /// free-surface test (n* < beta n0) read, in spacings. Default 3.1, the radius
+    /// MPS-Basic's standard MPS uses for the number density: with the gradient's 2.1 the
+    /// density source of `mps` turns each particle's jitter into a pressure noise of about
+    /// 0.4 rho g H in the hydrostatic tank (0.1 with 3.1), and the free-surface test of
+    /// `mps-hs-hl` (whose source is the velocity divergence) flickers on the top row (0.15;
+    /// 0.04 with 3.1).
+    pub r_e_density: f64,
     /// Free-surface threshold: a particle with n* < beta n0 gets p = 0. Default 0.97.
     pub beta: f64,
     /// Relative residual ||b - A p|| / ||b|| at which the pressure solve stops.
@@ -255,7 +255,7 @@ impl Default for FluidSection {
             gravity: [0.0, -9.81],
             r_e: 2.1,
             r_e_laplacian: 4.0,
-            r_e_density: None,
+            r_e_density: DENSITY_RADIUS,
             beta: 0.97,
             tolerance: 1e-9,
             max_iterations: 2000,
@@ -395,23 +395,13 @@ impl FluidSection {
     pub fn boundary_layers(&self) -> usize {
         let need = |r: f64| (r - 1e-9).ceil().max(1.0) as usize;
         need(self.r_e)
-            .max(need(self.density_radius()))
+            .max(need(self.r_e_density))
             .max(need(self.r_e_laplacian - 1.0))
-    }
-
-    /// The number density's radius in spacings: `r_e_density`, or the solver's default (3.1
-    /// for `mps`, `r_e` otherwise).
-    pub fn density_radius(&self) -> f64 {
-        self.r_e_density.unwrap_or(if self.solver == "mps" {
-            MPS_DENSITY_RADIUS
-        } else {
-            self.r_e
-        })
     }
 
     /// The particle search radius in spacings (largest kernel radius plus the skin).
     pub fn search_radius(&self) -> f64 {
-        self.r_e.max(self.r_e_laplacian).max(self.density_radius()) + NEIGHBOUR_SKIN
+        self.r_e.max(self.r_e_laplacian).max(self.r_e_density) + NEIGHBOUR_SKIN
     }
 
     /// The origin of the particle lattice (see the module documentation).
@@ -588,7 +578,7 @@ impl FluidSection {
         for (key, r) in [
             ("fluid.r_e", self.r_e),
             ("fluid.r_e_laplacian", self.r_e_laplacian),
-            ("fluid.r_e_density", self.density_radius()),
+            ("fluid.r_e_density", self.r_e_density),
         ] {
             if !(r.is_finite() && r > 1.0) {
                 return err(
@@ -876,15 +866,10 @@ box = [0.0, 0.4, 0.0, 0.3]
         let s = load(TANK).unwrap();
         assert_eq!(s.fluid.blocks.len(), 1);
         assert_eq!(s.fluid.walls[0].tank, Some([0.0, 0.4, 0.0, 0.3]));
-        assert_eq!(
-            s.fluid.boundary_layers(),
-            4,
-            "mps: the number density reaches 3.1 spacings"
-        );
-        let mut hs = s.fluid.clone();
-        hs.solver = "mps-hs-hl".into();
-        assert_eq!(hs.boundary_layers(), 3);
-        assert_eq!(hs.density_radius(), hs.r_e);
+        assert_eq!(s.fluid.boundary_layers(), 4, "the number density reaches 3.1 spacings");
+        let mut short = s.fluid.clone();
+        short.r_e_density = short.r_e;
+        assert_eq!(short.boundary_layers(), 3);
         let again = Scene::load("again.toml", &s.to_toml(), &[]).unwrap();
         assert_eq!(again, s);
     }
