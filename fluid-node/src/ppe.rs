@@ -219,7 +219,9 @@ impl Part<'_> {
 fn lower(a: &Csr, theta: f64, max_off: &[f64]) -> (Vec<usize>, Vec<u32>, Vec<f64>, Vec<f64>) {
     let n = a.n;
     // By fixed chunks of rows in parallel, then joined in order.
-    let parts: Vec<(Vec<u32>, Vec<u32>, Vec<f64>, Vec<f64>)> = (0..n.div_ceil(ROW_CHUNK))
+    /// A chunk's row lengths, columns, values and diagonals.
+    type Rows = (Vec<u32>, Vec<u32>, Vec<f64>, Vec<f64>);
+    let parts: Vec<Rows> = (0..n.div_ceil(ROW_CHUNK))
         .into_par_iter()
         .map(|c| {
             let rows = c * ROW_CHUNK..((c + 1) * ROW_CHUNK).min(n);
