@@ -89,3 +89,19 @@ fn hydrostatic_pressure_mps_hs_hl_within_2_percent() {
 fn hydrostatic_pressure_mps_within_2_percent() {
     check("mps", 0.02, 0.4, 0.1);
 }
+
+/// The point of the second solver is a quieter pressure. Time std of the bottom layer's mean
+/// pressure over rho g H in this tank, every step over t in [0.5, 1] s (`bench::hydrostatic`):
+/// `mps` 0.096, `mps-hs-hl` 0.037; the issue quotes 0.068 for MPS-Basic's standard MPS. With
+/// the surface test over 2.1 spacings `mps-hs-hl` read 0.149 (it would fail both bounds).
+#[test]
+fn low_noise_solver_is_at_least_twice_as_quiet_as_standard_mps() {
+    let noise = |solver: &str| match fluid_node::bench::hydrostatic(solver) {
+        Ok(n) => n.std_over_rho_g_h,
+        Err(e) => panic!("{solver}: {e}"),
+    };
+    let (standard, low) = (noise("mps"), noise("mps-hs-hl"));
+    println!("bottom-pressure noise / rho g H: mps {standard:.4}, mps-hs-hl {low:.4}");
+    assert!(low < 0.5 * standard, "mps-hs-hl {low} against mps {standard}");
+    assert!(low < 0.068, "mps-hs-hl {low}: not below MPS-Basic's standard MPS (0.068)");
+}
