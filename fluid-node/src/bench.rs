@@ -179,8 +179,9 @@ pub const SHORT_WINDOW: f64 = 0.02;
 
 /// The benchmark report: the dam break at a/r for each r of `resolutions`, both solvers, 1 and
 /// 2 threads, with the RMS front error against Martin & Moyce (to T = 3.33, from the 1-thread
-/// run; results are identical on 2 threads), then the hydrostatic bottom-pressure noise.
-pub fn report(resolutions: &[usize]) -> Result<String, FluidError> {
+/// run; results are identical on 2 threads; from [`SHORT_FROM`] on timed over
+/// [`SHORT_WINDOW`] only unless `full`), then the hydrostatic bottom-pressure noise.
+pub fn report(resolutions: &[usize], full: bool) -> Result<String, FluidError> {
     use std::fmt::Write;
     let mut out = String::new();
     let _ = writeln!(
@@ -204,7 +205,7 @@ pub fn report(resolutions: &[usize]) -> Result<String, FluidError> {
     );
     for &r in resolutions {
         for solver in crate::solver::SOLVER_NAMES {
-            let short = r >= SHORT_FROM;
+            let short = !full && r >= SHORT_FROM;
             let mut err = None;
             for threads in [1, 2] {
                 let (row, e) = if short {
@@ -223,7 +224,7 @@ pub fn report(resolutions: &[usize]) -> Result<String, FluidError> {
                     .map(|t| format!("{:.0}", 100.0 * t / total))
                     .collect();
                 let err_text = match (short, threads, err) {
-                    (true, _, _) => format!("n/a: timed over t < {SHORT_WINDOW} s only (budget)"),
+                    (true, _, _) => format!("n/a: timed over t < {SHORT_WINDOW} s only (--full for all)"),
                     (false, 1, Some(e)) => format!("{e:.4}"),
                     _ => "(same as 1 thread)".to_string(),
                 };

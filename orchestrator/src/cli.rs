@@ -92,6 +92,10 @@ pub enum BenchWhat {
         /// Resolutions r: particle spacing a / r for the column width a.
         #[arg(long, value_delimiter = ',', default_value = "20,40,80")]
         resolutions: Vec<usize>,
+        /// Run a/80 and finer to T = 3.33 too, with their front error (by default they are
+        /// timed over the first 0.02 s only: a whole a/80 run takes minutes).
+        #[arg(long)]
+        full: bool,
     },
     /// The coupled validation scene and the added-mass hard case with explicit coupling and
     /// each acceleration: passes per step, wall time, exchange share.

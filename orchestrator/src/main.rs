@@ -142,8 +142,8 @@ fn main() -> ExitCode {
             }
         }
         Cmd::Bench {
-            what: BenchWhat::Fluid { resolutions },
-        } => match fluid_node::bench::report(&resolutions) {
+            what: BenchWhat::Fluid { resolutions, full },
+        } => match fluid_node::bench::report(&resolutions, full) {
             Ok(table) => {
                 print!("{table}");
                 ExitCode::SUCCESS
