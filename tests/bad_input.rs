@@ -25,7 +25,7 @@ fn cosim(args: &[&str]) -> (i32, String) {
 
 /// Validate `text` (written to a file) with `overrides`; expect exit 2 and all of `needles`.
 fn rejects(name: &str, text: &str, overrides: &[&str], needles: &[&str]) {
-    let dir = std::env::temp_dir().join(format!("cosim-bad-{}-{name}", std::process::id()));
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("bad_input-{name}"));
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join(format!("{name}.toml"));
     std::fs::write(&file, text).unwrap();

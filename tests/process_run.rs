@@ -5,7 +5,7 @@ use membrane_node::model::Membrane;
 use prost::Message;
 use schemas::scene::Scene;
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 mod common;
@@ -139,12 +139,18 @@ fn python_mcap_readers_decode_every_channel() {
                 "/diagnostics",
                 "/run/summary",
             ],
-            &["foxglove.SceneUpdate", "foxglove.PointCloud"],
+            &[
+                "foxglove.SceneUpdate",
+                "foxglove.PointCloud",
+                "cosim.MembraneState",
+                "cosim.Diagnostics",
+                "cosim.RunSummary",
+            ],
         ),
         (
             "dam-break",
             &["/fluid/particles", "/fluid/diagnostics", "/run/summary"],
-            &["foxglove.PointCloud"],
+            &["foxglove.PointCloud", "cosim.FluidDiagnostics"],
         ),
     ];
     for (scene, topics, schemas) in cases {
@@ -158,15 +164,15 @@ fn python_mcap_readers_decode_every_channel() {
             "--set",
             "time.t_end=0.01",
         ]);
-        let res = Command::new("python3")
+        let res = python()
             .arg(script)
             .arg(&out)
             .output()
-            .expect("python3 runs");
+            .expect("the tests' Python runs");
         let stderr = String::from_utf8_lossy(&res.stderr);
         assert!(
             res.status.success(),
-            "Python decoding failed (missing packages? pip install -r tests/python/requirements.txt): {stderr}"
+            "Python decoding failed: {stderr}"
         );
         let summary = String::from_utf8_lossy(&res.stdout);
         for topic in topics {
@@ -176,7 +182,7 @@ fn python_mcap_readers_decode_every_channel() {
             );
         }
         for schema in schemas {
-            assert!(summary.contains(schema), "{scene}: no {schema}");
+            assert!(summary.contains(&format!("\"schema\": \"{schema}\"")), "{scene}: no {schema}: {summary}");
         }
         assert!(summary.contains("\"metadata\": [\"scene\"]"), "{summary}");
     }
@@ -198,16 +204,16 @@ fn rerun_shows_particles_and_membrane_as_points() {
         "time.t_end=0.1",
     ]);
     let rrd = out.with_extension("rrd");
-    let res = Command::new("python3")
+    let res = python()
         .arg(script)
         .arg(&out)
         .arg(&rrd)
         .output()
-        .expect("python3 runs");
+        .expect("the tests' Python runs");
     let stderr = String::from_utf8_lossy(&res.stderr);
     assert!(
         res.status.success(),
-        "Rerun could not read the log (missing packages? pip install -r tests/python/requirements.txt): {stderr}"
+        "Rerun could not read the log: {stderr}"
     );
     let summary = String::from_utf8_lossy(&res.stdout);
     // {"/fluid/particles": {"rows": N, "columns": [...]}, ...}

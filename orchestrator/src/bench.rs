@@ -119,8 +119,7 @@ pub fn coupling(t_end: f64, tolerance: f64) -> Result<String, String> {
             &["coupling.scheme=implicit", "coupling.acceleration=iqn-ils"],
         ),
     ];
-    let dir = std::env::temp_dir().join(format!("cosim-bench-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let dir = crate::scratch::TempDir::create(&format!("bench-{}", std::process::id()))?;
     let mut out = String::new();
     let _ = writeln!(
         out,
@@ -138,7 +137,7 @@ pub fn coupling(t_end: f64, tolerance: f64) -> Result<String, String> {
             overrides.push(format!("time.t_end={t_end}"));
             overrides.push(format!("coupling.tolerance={tolerance:e}"));
             let (source, text) = crate::scenes::resolve(scene)?;
-            let plan = quiet_plan(&source, &text, &overrides, dir.join(format!("{scene}-{name}.mcap")))?;
+            let plan = quiet_plan(&source, &text, &overrides, dir.join(&format!("{scene}-{name}.mcap")))?;
             match execute(&plan) {
                 Ok(sum) => {
                     let c = sum.coupling.as_ref();
@@ -162,7 +161,6 @@ pub fn coupling(t_end: f64, tolerance: f64) -> Result<String, String> {
             }
         }
     }
-    let _ = std::fs::remove_dir_all(&dir);
     Ok(out)
 }
 
@@ -188,7 +186,7 @@ pub fn pump(
     }
     let force = base.membrane.force.clone();
     let mut plans = Vec::new();
-    let dir = std::env::temp_dir().join(format!("cosim-bench-pump-{}", std::process::id()));
+    let dir = crate::scratch::TempDir::create(&format!("bench-pump-{}", std::process::id()))?;
     for scheme in schemes {
         for &spacing in spacings {
             for &a in amplitudes {
@@ -198,7 +196,7 @@ pub fn pump(
                     format!("coupling.scheme={scheme}"),
                     format!("membrane.force=\"{a}*({force})\""),
                 ];
-                let out = dir.join(format!("{scheme}-{spacing}-{a}.mcap"));
+                let out = dir.join(&format!("{scheme}-{spacing}-{a}.mcap"));
                 plans.push((
                     (scheme.clone(), spacing, a),
                     quiet_plan(&source, &text, &overrides, out)?,
@@ -206,7 +204,6 @@ pub fn pump(
             }
         }
     }
-    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut out = String::new();
     let _ = writeln!(
         out,
@@ -251,7 +248,6 @@ pub fn pump(
             }
         }
     }
-    let _ = std::fs::remove_dir_all(&dir);
     Ok(out)
 }
 

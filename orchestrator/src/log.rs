@@ -71,7 +71,7 @@ impl McapLog {
             return Ok(id);
         }
         let err = |e: mcap::McapError| format!("MCAP channel {topic}: {e}");
-        let schema_id = match T::get_schema() {
+        let schema_id = match schemas::topics::schema::<T>() {
             Some(s) => self.writer.add_schema(&s.name, &s.encoding, &s.data).map_err(err)?,
             None => 0,
         };

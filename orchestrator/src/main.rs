@@ -10,7 +10,9 @@ mod log;
 mod render;
 mod report;
 mod run;
+mod progress;
 mod scenes;
+mod scratch;
 mod views;
 
 use clap::Parser;

@@ -10,26 +10,24 @@ use crate::exchange::NodeLink;
 use crate::launch::NodeProcess;
 use crate::log::McapLog;
 use crate::report::{Stats, Summary};
+use crate::progress::Progress;
+use crate::scratch::TempDir;
 use crate::views;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use schemas::scene::{CouplingScheme, Scene};
 use schemas::services::{create_node, OrchestratorEnd, Svc};
 use schemas::topics::{
     self, CouplingStep, Diagnostics, DropletState, FluidDiagnostics, FluidLoads, FluxPeriod, MembraneState, RunSummary,
 };
 use schemas::wire::{layout, Command, CommandKind, FLAG_SNAPSHOT};
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-
-/// Steps between progress-bar updates: a terminal redraw is not free.
-const PROGRESS_EVERY: u64 = 64;
 
 /// A scene ready to run: where it came from, and where its log goes.
 pub struct RunPlan {
     pub source: String,
     pub scene: Scene,
     pub out: PathBuf,
+    /// No progress on stderr (and, from `cosim run`, no summary).
     pub quiet: bool,
 }
 
@@ -42,25 +40,18 @@ fn run_id() -> String {
     format!("{}-{:x}", std::process::id(), nanos & 0xffff_ffff_ffff)
 }
 
-/// The scene file a node reads: the scene as resolved, with every override and default.
-struct RunDir(PathBuf);
+/// The run's folder, holding the scene file the nodes read: the scene as resolved, with
+/// every override and default.
+struct RunDir(TempDir);
 
 impl RunDir {
     fn create(run: &str, scene: &Scene) -> Result<Self, String> {
-        let dir = std::env::temp_dir().join(format!("cosim-{run}"));
-        std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-        let me = Self(dir);
+        let me = Self(TempDir::create(run)?);
         std::fs::write(me.scene(), scene.to_toml()).map_err(|e| format!("{}: {e}", me.scene().display()))?;
         Ok(me)
     }
     fn scene(&self) -> PathBuf {
         self.0.join("scene.toml")
-    }
-}
-
-impl Drop for RunDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
     }
 }
 
@@ -121,7 +112,7 @@ fn drive(
 
     let steps = scene.steps();
     let dt = scene.time.dt;
-    let progress = progress_bar(steps, plan.quiet);
+    let mut progress = Progress::new(&plan.source, steps, plan.quiet);
     let mut stats = Stats::default();
     let started = Instant::now();
     if let Some(m) = membrane.as_mut() {
@@ -235,11 +226,9 @@ fn drive(
             f.record(log, step, t1, dt, &mut stats, log_now)?;
         }
         stats.step_seconds.push(step_start.elapsed().as_secs_f64());
-        if step % PROGRESS_EVERY == 0 {
-            progress.set_position(step);
-        }
+        progress.update(step, || format!("t = {t1:.4} of {:.4}", steps as f64 * dt));
     }
-    progress.finish_and_clear();
+    progress.finish();
     let t_end = steps as f64 * dt;
     if let Some(m) = membrane.as_mut() {
         m.link.finish(steps, t_end)?;
@@ -659,19 +648,6 @@ fn log_membrane(
             membrane_solve_seconds: s.solve_seconds,
         },
     )
-}
-
-fn progress_bar(steps: u64, quiet: bool) -> ProgressBar {
-    if quiet || !std::io::stderr().is_terminal() {
-        return ProgressBar::hidden();
-    }
-    let bar = ProgressBar::with_draw_target(Some(steps), ProgressDrawTarget::stderr());
-    if let Ok(style) =
-        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} steps ({eta} left)")
-    {
-        bar.set_style(style);
-    }
-    bar
 }
 
 /// Where a run's log goes when `--out` is not given.

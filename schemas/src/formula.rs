@@ -2,15 +2,25 @@
 //!
 //! Parsing is exmex's (sin, cos, tan, exp, ln, log, sqrt, abs, min, max, atan2, tanh, floor,
 //! `^` for powers, ...). The variables a formula may use are fixed by the key it belongs to;
-//! `pi` and `L` (the membrane length) are always bound.
+//! `pi` and `L` (the membrane length) are always bound. Numbers are written as in TOML or
+//! Rust: `2`, `0.5`, `.5`, `5.`, `1e6`, `2.5E-3`.
 
 use exmex::prelude::*;
+use exmex::{literal_matcher_from_pattern, FloatOpsFactory, MatchLiteral};
+
+// exmex's own literals are `1`, `1.5` and `.5`: it reads `1e6` as `1` times a variable `e6`.
+literal_matcher_from_pattern!(
+    NumberLiteral,
+    r"^(([0-9]+(\.[0-9]*)?|\.[0-9]+)([eE][+-]?[0-9]+)?)"
+);
+
+type Expr = FlatEx<f64, FloatOpsFactory<f64>, NumberLiteral>;
 
 /// A compiled formula with its variables resolved to slots of a caller-supplied argument list.
 #[derive(Debug, Clone)]
 pub struct Formula {
     source: String,
-    expr: FlatEx<f64>,
+    expr: Expr,
     /// For each exmex variable (sorted by name), the index in the caller's argument list.
     slots: Vec<usize>,
     /// The formula uses none of the caller's variables (only constants).
@@ -21,7 +31,18 @@ impl Formula {
     /// Compile `source`, allowing the variables `names` (their values come in that order to
     /// [`Formula::eval`]). Unknown variables and parse failures are errors naming the problem.
     pub fn compile(source: &str, names: &[&str]) -> Result<Self, String> {
-        let expr = exmex::parse::<f64>(source).map_err(|e| format!("cannot parse formula `{source}`: {e}"))?;
+        let expr = Expr::parse(source).map_err(|e| {
+            let e = e.to_string();
+            // exmex's words for two operands side by side (`2x`, `2 3`): say it plainly.
+            if e.contains("one more node than op") {
+                format!(
+                    "cannot parse formula `{source}`: two values stand side by side with no operator between \
+                     them (write `2*x`, not `2x`; numbers are written 2, 0.5, .5, 1e6, 2.5E-3)"
+                )
+            } else {
+                format!("cannot parse formula `{source}`: {e}")
+            }
+        })?;
         let mut slots = Vec::with_capacity(expr.var_names().len());
         for var in expr.var_names() {
             match names.iter().position(|n| n == var) {
@@ -115,6 +136,35 @@ mod tests {
     fn nan_result_is_an_error() {
         let f = Formula::compile("sqrt(x)", &["x"]).unwrap();
         assert!(f.eval(&[-1.0]).is_err());
+    }
+
+    #[test]
+    fn every_way_of_writing_a_number_parses() {
+        for (text, value) in [
+            ("1e6", 1e6),
+            ("2.5E-3", 2.5e-3),
+            ("1e+2", 100.0),
+            (".5", 0.5),
+            ("5.", 5.0),
+            ("3", 3.0),
+            ("0.25", 0.25),
+            ("1.5e1", 15.0),
+        ] {
+            let f = Formula::compile(text, &["x"]).unwrap_or_else(|e| panic!("{text}: {e}"));
+            assert_eq!(f.constant(), Some(value), "{text}");
+        }
+        let f = Formula::compile("1e6*x - 2.5E-3 + .5*exp(-x/1e-1)", &["x"]).unwrap();
+        let x: f64 = 0.2;
+        assert_eq!(f.eval(&[x]).unwrap(), 1e6 * x - 2.5e-3 + 0.5 * (-x / 1e-1).exp());
+    }
+
+    #[test]
+    fn an_exponent_without_digits_is_refused() {
+        // `2e` is no number: `2` and a variable `e` side by side.
+        let e = Formula::compile("2e*x", &["x"]).unwrap_err();
+        assert!(e.contains("no operator between"), "{e}");
+        let e = Formula::compile("2x", &["x"]).unwrap_err();
+        assert!(e.contains("write `2*x`"), "{e}");
     }
 
     #[test]

@@ -916,6 +916,38 @@ mod tests {
         assert_eq!(e.key, "membrane.sigma");
     }
 
+    /// Every formula key takes every way of writing a number (exmex alone refuses `1e6`).
+    #[test]
+    fn every_formula_key_takes_e_notation_and_bare_decimals() {
+        let numbers = ["1e-3", "2.5E-3", ".5", "5.", "1e+0"];
+        for key in ["membrane.eta0", "membrane.eta_t0", "membrane.force"] {
+            for n in numbers {
+                let formula = format!("1 + {n}*sin(2*pi*x/L)");
+                let s = Scene::load("s.toml", MIN, &[format!("{key}=\"{formula}\"")])
+                    .unwrap_or_else(|e| panic!("{key} = {formula}: {e}"));
+                let src = match key {
+                    "membrane.eta0" => &s.membrane.eta0,
+                    "membrane.eta_t0" => &s.membrane.eta_t0,
+                    _ => &s.membrane.force,
+                };
+                let f = Formula::compile(src, MEMBRANE_FORMULA_VARS).unwrap();
+                let want = 1.0 + n.parse::<f64>().unwrap() * (0.5 * std::f64::consts::PI).sin();
+                assert_eq!(f.eval(&membrane_args(0.25, 0.0, 1.0)).unwrap(), want, "{key} = {formula}");
+            }
+        }
+        let drop = "[membrane]\nsolver = \"dmf-surface\"\neta0 = \"max(0, 0.1 - 4e-1*(x - 0.5)^2)\"\n";
+        for key in ["membrane.surface.contact_angle", "membrane.surface.contact_angle_wetted"] {
+            for n in ["4.5e1", "4.5E+1", "45.", ".45e2"] {
+                let s = Scene::load("s.toml", &format!("{MIN}{drop}"), &[format!("{key}=\"{n}\"")])
+                    .unwrap_or_else(|e| panic!("{key} = {n}: {e}"));
+                let sf = &s.membrane.surface;
+                let src = if key.ends_with("wetted") { sf.contact_angle_wetted() } else { &sf.contact_angle };
+                let f = Formula::compile(src, ANGLE_FORMULA_VARS).unwrap();
+                assert_eq!(f.eval(&angle_args(0.5, 1.0)).unwrap(), 45.0, "{key} = {n}");
+            }
+        }
+    }
+
     #[test]
     fn zero_volume_is_rejected() {
         let e = Scene::load("s.toml", MIN, &["membrane.eta0=\"sin(2*pi*x)\"".into()]).unwrap_err();

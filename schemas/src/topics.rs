@@ -36,6 +36,50 @@ pub const SUMMARY: &str = "/run/summary";
 /// Name of the MCAP metadata record and attachment holding the scene as run.
 pub const SCENE_RECORD: &str = "scene";
 
+/// The protobuf package of the project's own messages: `cosim.CouplingStep`, ...
+pub const PACKAGE: &str = "cosim";
+
+/// The schema messages of type `T` are logged with. foxglove's derive puts each message in a
+/// package of its own, named after it in lower case (`couplingstep.CouplingStep`); viewers show
+/// that name, so the project's messages are moved into one package, [`PACKAGE`]. foxglove's
+/// own messages (`foxglove.PointCloud`, ...) keep theirs.
+pub fn schema<T: foxglove::Encode>() -> Option<foxglove::Schema> {
+    use prost::Message;
+    let derived = T::get_schema()?;
+    let (package, name) = derived.name.split_once('.')?;
+    if derived.encoding != "protobuf" || package != name.to_lowercase() {
+        return Some(derived);
+    }
+    let Ok(mut set) = foxglove::prost_types::FileDescriptorSet::decode(&*derived.data) else {
+        return Some(derived);
+    };
+    let (old, new) = (format!(".{package}."), format!(".{PACKAGE}."));
+    for file in set.file.iter_mut().filter(|f| f.package.as_deref() == Some(package)) {
+        file.package = Some(PACKAGE.into());
+        file.name = Some(format!("{PACKAGE}/{name}.proto"));
+        for message in &mut file.message_type {
+            rename_references(message, &old, &new);
+        }
+    }
+    Some(foxglove::Schema::new(
+        format!("{PACKAGE}.{name}"),
+        derived.encoding,
+        set.encode_to_vec(),
+    ))
+}
+
+/// Point every field's type name that starts with `old` (`.couplingstep.`) at `new` instead.
+fn rename_references(message: &mut foxglove::prost_types::DescriptorProto, old: &str, new: &str) {
+    for field in &mut message.field {
+        if let Some(rest) = field.type_name.as_deref().and_then(|t| t.strip_prefix(old)) {
+            field.type_name = Some(format!("{new}{rest}"));
+        }
+    }
+    for nested in &mut message.nested_type {
+        rename_references(nested, old, new);
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, foxglove::Encode)]
 pub struct MembraneState {
     pub t: f64,
@@ -187,4 +231,25 @@ pub struct FluidLoads {
     /// for its next step.
     pub f_p: Vec<f64>,
     pub f_v: Vec<f64>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use foxglove::Encode;
+    use prost::Message;
+
+    #[test]
+    fn project_messages_share_one_package_and_foxglove_keeps_its_own() {
+        let s = schema::<CouplingStep>().unwrap();
+        assert_eq!(s.name, "cosim.CouplingStep");
+        let set = foxglove::prost_types::FileDescriptorSet::decode(&*s.data).unwrap();
+        let file = set.file.iter().find(|f| f.package.as_deref() == Some(PACKAGE)).unwrap();
+        assert_eq!(file.message_type[0].name.as_deref(), Some("CouplingStep"));
+        assert!(!set.file.iter().any(|f| f.package.as_deref() == Some("couplingstep")));
+        assert_eq!(schema::<MembraneState>().unwrap().name, "cosim.MembraneState");
+        let pc = schema::<foxglove::messages::PointCloud>().unwrap();
+        assert_eq!(pc.name, "foxglove.PointCloud");
+        assert_eq!(pc.data, foxglove::messages::PointCloud::get_schema().unwrap().data);
+    }
 }

@@ -4,6 +4,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 pub fn cosim() -> Command {
@@ -12,10 +13,84 @@ pub fn cosim() -> Command {
     c
 }
 
+/// This test binary's scratch folder, under target/ (cargo's `CARGO_TARGET_TMPDIR`), emptied
+/// when the binary first asks for it: tests write nothing outside target/.
+pub fn scratch() -> &'static Path {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let exe = std::env::current_exe().expect("the test binary's path");
+        let name = exe.file_stem().map_or("test".into(), |s| s.to_string_lossy().into_owned());
+        let name = name.rsplit_once('-').map_or(name.clone(), |(n, _)| n.to_string());
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("scratch folder under target/");
+        dir
+    })
+}
+
 pub fn out_file(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("cosim-test-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(format!("{name}.mcap"))
+    scratch().join(format!("{name}.mcap"))
+}
+
+/// The Python interpreter of the log-reading tests: a virtual environment under target/
+/// holding tests/python/requirements.txt, made on first use (about a minute, most of it pip
+/// downloading rerun-sdk) and made again when the requirements change, so the test command
+/// needs nothing installed by hand but python3 itself. `COSIM_PYTHON` names the interpreter
+/// to make it from (default `python3`).
+pub fn python() -> Command {
+    static PYTHON: OnceLock<PathBuf> = OnceLock::new();
+    let exe = PYTHON.get_or_init(|| {
+        bootstrap_python().unwrap_or_else(|e| panic!("setting up the tests' Python environment: {e}"))
+    });
+    let mut c = Command::new(exe);
+    c.env("PYTHONNOUSERSITE", "1");
+    c
+}
+
+fn bootstrap_python() -> Result<PathBuf, String> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let requirements = root.join("tests/python/requirements.txt");
+    let want = std::fs::read_to_string(&requirements).map_err(|e| format!("{}: {e}", requirements.display()))?;
+    let target = Path::new(env!("CARGO_TARGET_TMPDIR")).parent().expect("target/tmp has a parent");
+    let env = target.join("python-env");
+    let exe = env.join("bin/python");
+    let stamp = env.join("requirements.installed");
+    // Test binaries run one after another, the tests of one in threads: a file lock keeps a
+    // second process from using a half-made environment.
+    let lock = std::fs::File::create(target.join("python-env.lock")).map_err(|e| e.to_string())?;
+    lock.lock().map_err(|e| format!("locking the Python environment: {e}"))?;
+    if std::fs::read_to_string(&stamp).is_ok_and(|s| s == want) && exe.exists() {
+        return Ok(exe);
+    }
+    let base = std::env::var("COSIM_PYTHON").unwrap_or_else(|_| "python3".into());
+    eprintln!(
+        "setting up the tests' Python environment in {} from {} (first use: about a minute)",
+        env.display(),
+        requirements.display()
+    );
+    let started = Instant::now();
+    let _ = std::fs::remove_dir_all(&env);
+    let run = |c: &mut Command, what: &str| -> Result<(), String> {
+        let out = c.env("PYTHONNOUSERSITE", "1").output().map_err(|e| format!("{what}: {e}"))?;
+        if out.status.success() {
+            Ok(())
+        } else {
+            Err(format!("{what} failed: {}", String::from_utf8_lossy(&out.stderr).trim()))
+        }
+    };
+    run(
+        Command::new(&base).args(["-m", "venv"]).arg(&env),
+        &format!("{base} -m venv (on Debian the package python3-venv provides it)"),
+    )?;
+    run(
+        Command::new(&exe)
+            .args(["-m", "pip", "install", "--quiet", "--disable-pip-version-check", "-r"])
+            .arg(&requirements),
+        "pip install -r tests/python/requirements.txt",
+    )?;
+    std::fs::write(&stamp, &want).map_err(|e| format!("{}: {e}", stamp.display()))?;
+    eprintln!("Python environment ready in {:.0} s", started.elapsed().as_secs_f64());
+    Ok(exe)
 }
 
 pub fn run_ok(args: &[&str]) -> String {
