@@ -167,6 +167,38 @@ fn added_mass_lowers_the_membrane_frequency_as_linear_theory_says() {
     );
 }
 
+/// Under gravity the sealed layer cannot fall: validation estimates its speed from the
+/// membrane's motion (not free fall, 2.2 m/s, which would refuse the scene's dt), the run goes
+/// at the scene's own dt, and the hydrostatic pressure stiffens the mode by rho g.
+#[test]
+fn membrane_wave_under_gravity_runs_at_its_own_dt_stiffened_by_rho_g() {
+    let out = out_file("membrane-wave-gravity");
+    let g = ["--set", "fluid.gravity=[0, -9.81]"];
+    let shown = run_ok(&["validate", "membrane-wave", g[0], g[1]]);
+    assert!(shown.contains("ok (1380 steps of 0.005"), "{shown}");
+    run_ok(&[
+        "run",
+        "membrane-wave",
+        "--quiet",
+        g[0],
+        g[1],
+        "--set",
+        "time.t_end=2.1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let (omega, _) = mode_frequency(&out);
+    // omega^2 = (gamma k^2 + rho g) / (sigma + rho / (k tanh kH)): 10.20 (9.13 without gravity;
+    // a wrong sign of rho g gives 7.9)
+    let k = 2.0 * std::f64::consts::PI;
+    let added = 1.0 / (k * (k * 0.25).tanh());
+    let theory = ((k * k + 9.81) / (0.3 + added)).sqrt();
+    assert!(
+        ((omega - theory) / theory).abs() < 0.03,
+        "omega {omega} vs linear theory {theory}"
+    );
+}
+
 #[test]
 fn explicit_coupling_of_a_light_membrane_is_stopped_as_unstable() {
     let out = out_file("light-explicit");

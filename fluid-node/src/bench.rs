@@ -71,60 +71,18 @@ pub fn dam_break_section(solver: &str, resolution: usize) -> FluidSection {
     }
 }
 
-/// Run `solver` on the dam break at spacing a / resolution to `t_end` on `threads` threads,
-/// in steps of 1 ms (each split under the Courant limit), and print the row.
-pub fn dam_break_with(solver: &str, resolution: usize, threads: usize, t_end: f64) -> Result<BenchRow, FluidError> {
-    let section = dam_break_section(solver, resolution);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.max(1))
-        .build()
-        .map_err(|e| FluidError::Invalid(format!("thread pool: {e}")))?;
-    let dt = 1e-3;
-    pool.install(|| {
-        let mut fluid = build(&section, dt)?;
-        let particles = fluid.particles().len();
-        let nfluid = fluid.particles().count(crate::Kind::Fluid);
-        let (mut stages, mut steps, mut iterations) = (StageTimes::default(), 0u64, 0u64);
-        let start = Instant::now();
-        while fluid.time() < t_end - 1e-12 {
-            let d = fluid.step(dt.min(t_end - fluid.time()))?;
-            stages.add(&d.stages);
-            steps += u64::from(d.substeps);
-            iterations += u64::from(d.ppe_iterations);
-        }
-        let seconds = start.elapsed().as_secs_f64();
-        let row = BenchRow {
-            solver: solver.into(),
-            resolution,
-            threads,
-            particles,
-            fluid: nfluid,
-            steps,
-            seconds,
-            fluid_steps_per_second: nfluid as f64 * steps as f64 / seconds.max(f64::MIN_POSITIVE),
-            mean_ppe_iterations: iterations as f64 / steps.max(1) as f64,
-            stages,
-        };
-        println!("{row}");
-        Ok(row)
-    })
-}
-
-/// `dam_break_with` for the standard `mps` solver.
-pub fn dam_break(resolution: usize, threads: usize, t_end: f64) -> Result<BenchRow, FluidError> {
-    dam_break_with("mps", resolution, threads, t_end)
-}
-
 /// Dimensionless time of the last Martin & Moyce point (T = t sqrt(2 g / a)).
 const T_LAST: f64 = 3.33;
 
 /// A measured run of the dam break: the row, and the RMS front error if it was measured.
+/// `progress` hears the simulated time and the end time after every step.
 fn dam_break_run(
     solver: &str,
     resolution: usize,
     threads: usize,
     t_end: Option<f64>,
     front: bool,
+    progress: &mut (dyn FnMut(f64, f64) + Send),
 ) -> Result<(BenchRow, Option<f64>), FluidError> {
     let section = dam_break_section(solver, resolution);
     let pool = rayon::ThreadPoolBuilder::new()
@@ -137,18 +95,20 @@ fn dam_break_run(
         let particles = fluid.particles().len();
         let nfluid = fluid.particles().count(crate::Kind::Fluid);
         let (mut stages, mut steps, mut iterations, mut seconds) = (StageTimes::default(), 0u64, 0u64, 0.0);
+        let whole = T_LAST / (2.0 * crate::validation::G / A).sqrt() + 2.0 * dt;
+        let t_end = if front { whole } else { t_end.unwrap_or(whole) };
         let mut each = |d: &crate::StepDiagnostics, s: f64| {
             stages.add(&d.stages);
             steps += u64::from(d.substeps);
             iterations += u64::from(d.ppe_iterations);
             seconds += s;
+            progress(d.time, t_end);
         };
         let mut error = None;
         if front {
             let run = crate::validation::dam_break_front(fluid.as_mut(), A, dt, &mut each)?;
             error = Some(run.error.rms);
         } else {
-            let t_end = t_end.unwrap_or(T_LAST / (2.0 * crate::validation::G / A).sqrt() + 2.0 * dt);
             while fluid.time() < t_end - 1e-12 {
                 let t = Instant::now();
                 let d = fluid.step(dt.min(t_end - fluid.time()))?;
@@ -180,17 +140,20 @@ pub const SHORT_WINDOW: f64 = 0.02;
 /// The benchmark report: the dam break at a/r for each r of `resolutions`, both solvers, 1 and
 /// 2 threads, with the RMS front error against Martin & Moyce (to T = 3.33, from the 1-thread
 /// run; results are identical on 2 threads; from [`SHORT_FROM`] on timed over
-/// [`SHORT_WINDOW`] only unless `full`), then the hydrostatic bottom-pressure noise.
-pub fn report(resolutions: &[usize], full: bool) -> Result<String, FluidError> {
-    use std::fmt::Write;
-    let mut out = String::new();
-    let _ = writeln!(
-        out,
+/// [`SHORT_WINDOW`] only unless `full`), then the hydrostatic bottom-pressure noise. Each
+/// line goes to `line` as soon as it is measured; `progress` hears (the run, simulated time,
+/// its end) after every step of a dam-break run.
+pub fn report(
+    resolutions: &[usize],
+    full: bool,
+    line: &mut dyn FnMut(&str),
+    progress: &mut (dyn FnMut(&str, f64, f64) + Send),
+) -> Result<(), FluidError> {
+    line(&format!(
         "Dam break (Martin & Moyce column a = {A} m, 2a high, tank 6a), to T = t sqrt(2g/a) = {T_LAST} unless noted; \
          steps count sub-steps; time is wall time in the step calls"
-    );
-    let _ = writeln!(
-        out,
+    ));
+    line(&format!(
         "{:<10} {:>5} {:>3} {:>9} {:>7} {:>6} {:>8} {:>12} {:>7}  {:<58} front RMS err",
         "solver",
         "res",
@@ -202,16 +165,18 @@ pub fn report(resolutions: &[usize], full: bool) -> Result<String, FluidError> {
         "fl-steps/s",
         "ppe-it",
         "stage shares % (nb/expl/coll/asm/solve/corr)"
-    );
+    ));
     for &r in resolutions {
         for solver in crate::solver::SOLVER_NAMES {
             let short = !full && r >= SHORT_FROM;
             let mut err = None;
             for threads in [1, 2] {
+                let label = format!("bench fluid {solver} a/{r} {threads} thread{}", if threads == 1 { "" } else { "s" });
+                let mut tick = |t: f64, t_end: f64| progress(&label, t, t_end);
                 let (row, e) = if short {
-                    dam_break_run(solver, r, threads, Some(SHORT_WINDOW), false)?
+                    dam_break_run(solver, r, threads, Some(SHORT_WINDOW), false, &mut tick)?
                 } else {
-                    dam_break_run(solver, r, threads, None, threads == 1)?
+                    dam_break_run(solver, r, threads, None, threads == 1, &mut tick)?
                 };
                 if e.is_some() {
                     err = e;
@@ -228,8 +193,7 @@ pub fn report(resolutions: &[usize], full: bool) -> Result<String, FluidError> {
                     (false, 1, Some(e)) => format!("{e:.4}"),
                     _ => "(same as 1 thread)".to_string(),
                 };
-                let _ = writeln!(
-                    out,
+                line(&format!(
                     "{:<10} a/{:<3} {:>3} {:>9} {:>7} {:>6} {:>8.2} {:>12.3e} {:>7.1}  {:<58} {}",
                     row.solver,
                     row.resolution,
@@ -242,23 +206,19 @@ pub fn report(resolutions: &[usize], full: bool) -> Result<String, FluidError> {
                     row.mean_ppe_iterations,
                     shares.join("/"),
                     err_text
-                );
+                ));
             }
         }
     }
-    let _ = writeln!(
-        out,
-        "\nHydrostatic tank (0.1 m wide, H = 0.2 m, spacing 5 mm, dt 5e-4, sampled over t in [0.5, 1] s):"
-    );
+    line("\nHydrostatic tank (0.1 m wide, H = 0.2 m, spacing 5 mm, dt 5e-4, sampled over t in [0.5, 1] s):");
     for solver in crate::solver::SOLVER_NAMES {
         let n = hydrostatic(solver)?;
-        let _ = writeln!(
-            out,
+        line(&format!(
             "{:<10} bottom pressure / rho g (H - y) = {:.4}   std / rho g H = {:.3e}   ({} samples)",
             solver, n.ratio, n.std_over_rho_g_h, n.samples
-        );
+        ));
     }
-    Ok(out)
+    Ok(())
 }
 
 /// The hydrostatic case of tests/hydrostatic_pressure.rs, with the bottom-pressure noise.

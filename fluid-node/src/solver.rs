@@ -140,7 +140,10 @@ pub fn build_coupled(
     use crate::mps::{Mps, Standard};
     use crate::mps_hs_hl::HsHl;
     section.validate("scene")?;
-    section.validate_step("scene", dt)?;
+    if interface.is_none() {
+        // A coupled fluid's step was checked with the scene, at the speed the membrane gives it.
+        section.validate_step("scene", dt)?;
+    }
     Ok(match section.solver.as_str() {
         "mps" => Box::new(Mps::new(Standard, section, interface)?),
         "mps-hs-hl" => Box::new(Mps::new(HsHl, section, interface)?),

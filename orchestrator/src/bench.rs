@@ -1,9 +1,23 @@
-//! `cosim bench membrane`: steps per second of each membrane solver, in-process (no
-//! exchange), and the dmf-exact over dmf-descent speed ratio. A benchmark measures; the
-//! tests assert.
+//! `cosim bench ...`: the benchmarks. Each prints its rows to stdout as they are measured
+//! (runs of the process set report their progress on stderr too), and says how many of its
+//! runs stopped: a benchmark with a failed run exits 1. A benchmark measures; the tests assert.
 
 use membrane_node::bench::{run, BenchRow};
 use std::fmt::Write;
+
+/// How a benchmark went: its runs, and how many of them stopped (each is a row that says why).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Outcome {
+    pub runs: usize,
+    pub stopped: usize,
+}
+
+impl Outcome {
+    fn count(&mut self, ok: bool) {
+        self.runs += 1;
+        self.stopped += usize::from(!ok);
+    }
+}
 
 const SIZES: [usize; 3] = [240, 2_400, 24_000];
 const DTS: [f64; 2] = [1e-2, 1e-3];
@@ -22,14 +36,14 @@ fn descent_iterations(elements: usize, dt: f64) -> f64 {
     0.5 * kappa * (1e10f64).ln()
 }
 
-pub fn membrane(steps: usize) -> Result<String, String> {
-    let mut out = String::new();
-    let _ = writeln!(
-        out,
+/// `cosim bench membrane`: steps per second of each membrane solver, in-process (no
+/// exchange), and the dmf-exact over dmf-descent speed ratio.
+pub fn membrane(steps: usize) -> Result<Outcome, String> {
+    let mut outcome = Outcome::default();
+    println!(
         "membrane solvers, fixed ends, L = 1, sigma = gamma = 1, in-process (no exchange); descent tolerance 1e-10"
     );
-    let _ = writeln!(
-        out,
+    println!(
         "{:<12} {:>8} {:>8} {:>8} {:>12} {:>14} {:>10}",
         "solver", "M", "dt", "steps", "seconds", "steps/s", "iter/step"
     );
@@ -39,8 +53,7 @@ pub fn membrane(steps: usize) -> Result<String, String> {
             let mut rows: Vec<BenchRow> = Vec::new();
             for solver in ["dmf-exact", "dmf-newmark", "dmf-descent"] {
                 if solver == "dmf-descent" && descent_iterations(m, dt) > DESCENT_ITERATION_BUDGET {
-                    let _ = writeln!(
-                        out,
+                    println!(
                         "{solver:<12} {m:>8} {dt:>8.0e} {:>8} (not run: about {:.0e} iterations per step predicted)",
                         "-",
                         descent_iterations(m, dt)
@@ -52,8 +65,8 @@ pub fn membrane(steps: usize) -> Result<String, String> {
                 let probe = run(solver, m, dt, 3).map_err(fail)?;
                 let n = ((MEASURE_SECONDS * probe.steps_per_second) as usize).clamp(3, steps.max(3) * 100);
                 let row = run(solver, m, dt, n).map_err(fail)?;
-                let _ = writeln!(
-                    out,
+                outcome.count(true);
+                println!(
                     "{:<12} {:>8} {:>8.0e} {:>8} {:>12.4} {:>14.1} {:>10.1}",
                     row.solver, row.elements, row.dt, row.steps, row.seconds, row.steps_per_second, row.mean_iterations
                 );
@@ -69,12 +82,40 @@ pub fn membrane(steps: usize) -> Result<String, String> {
             }
         }
     }
-    let _ = writeln!(out, "speed ratio:\n{ratio}");
-    Ok(out)
+    println!("speed ratio:\n{ratio}");
+    Ok(outcome)
 }
 
-/// A benchmark's run of scene `text` with `overrides`, logged to `out`, without progress output.
-fn quiet_plan(
+/// `cosim bench fluid`: the dam break and the hydrostatic tank in-process
+/// (`fluid_node::bench::report`), each run's progress on stderr.
+pub fn fluid(resolutions: &[usize], full: bool) -> Result<Outcome, String> {
+    let mut current: Option<(String, crate::progress::Progress)> = None;
+    let mut progress = |label: &str, t: f64, t_end: f64| {
+        // Progress counts milliseconds of simulated time, the dam break's step.
+        let total = (t_end * 1e3).round() as u64;
+        if current.as_ref().is_none_or(|(l, _)| l != label) {
+            if let Some((_, p)) = &current {
+                p.finish();
+            }
+            current = Some((label.to_string(), crate::progress::Progress::new(label, total, false)));
+        }
+        if let Some((_, p)) = current.as_mut() {
+            p.update((t * 1e3).round() as u64, || format!("t = {t:.3} of {t_end:.3} s"));
+        }
+    };
+    let result = fluid_node::bench::report(resolutions, full, &mut |l| println!("{l}"), &mut progress);
+    if let Some((_, p)) = &current {
+        p.finish();
+    }
+    let runs = resolutions.len() * fluid_node::SOLVER_NAMES.len() * 2;
+    result.map_err(|e| e.to_string())?;
+    Ok(Outcome { runs, stopped: 0 })
+}
+
+/// A benchmark's run of scene `text` with `overrides`, logged to `out`; its progress is
+/// reported under `label`.
+fn bench_plan(
+    label: String,
     source: &str,
     text: &str,
     overrides: &[String],
@@ -83,9 +124,10 @@ fn quiet_plan(
     let scene = schemas::scene::Scene::load(source, text, overrides).map_err(|e| e.to_string())?;
     Ok(crate::run::RunPlan {
         source: source.into(),
+        label,
         scene,
         out,
-        quiet: true,
+        quiet: false,
     })
 }
 
@@ -97,7 +139,7 @@ fn first_sentence(e: &str) -> &str {
 /// `cosim bench coupling`: the coupled scenes with each acceleration at one tolerance, run
 /// as the real process set: passes per step (mean and most), unconverged steps, wall time,
 /// and the exchange's share of the step time; explicit coupling alongside where it is stable.
-pub fn coupling(t_end: f64, tolerance: f64) -> Result<String, String> {
+pub fn coupling(t_end: f64, tolerance: f64) -> Result<Outcome, String> {
     use crate::run::execute;
     let cases: [(&str, &[&str], &str); 2] = [
         ("membrane-wave", &[], "validation: added mass 0.58 x membrane"),
@@ -120,29 +162,29 @@ pub fn coupling(t_end: f64, tolerance: f64) -> Result<String, String> {
         ),
     ];
     let dir = crate::scratch::TempDir::create(&format!("bench-{}", std::process::id()))?;
-    let mut out = String::new();
-    let _ = writeln!(
-        out,
+    let mut outcome = Outcome::default();
+    println!(
         "coupled runs to t = {t_end}, implicit tolerance {tolerance:e}, relaxation from each scene"
     );
-    let _ = writeln!(
-        out,
+    println!(
         "{:<22} {:<9} {:>6} {:>8} {:>6} {:>11} {:>9} {:>12} {:>10}",
         "scene", "scheme", "steps", "passes", "most", "unconverged", "wall s", "exchange p50", "exch share"
     );
     for (scene, extra, what) in cases {
-        let _ = writeln!(out, "# {scene}: {what}");
+        println!("# {scene}: {what}");
         for (name, keys) in schemes {
             let mut overrides: Vec<String> = extra.iter().chain(keys.iter()).map(|s| s.to_string()).collect();
             overrides.push(format!("time.t_end={t_end}"));
             overrides.push(format!("coupling.tolerance={tolerance:e}"));
             let (source, text) = crate::scenes::resolve(scene)?;
-            let plan = quiet_plan(&source, &text, &overrides, dir.join(&format!("{scene}-{name}.mcap")))?;
-            match execute(&plan) {
+            let label = format!("bench coupling {scene} {name}");
+            let plan = bench_plan(label, &source, &text, &overrides, dir.join(&format!("{scene}-{name}.mcap")))?;
+            let result = execute(&plan);
+            outcome.count(result.is_ok());
+            match result {
                 Ok(sum) => {
                     let c = sum.coupling.as_ref();
-                    let _ = writeln!(
-                        out,
+                    println!(
                         "{:<22} {:<9} {:>6} {:>8.2} {:>6} {:>11} {:>9.2} {:>9.1} us {:>9.1} %",
                         scene,
                         name,
@@ -156,12 +198,12 @@ pub fn coupling(t_end: f64, tolerance: f64) -> Result<String, String> {
                     );
                 }
                 Err(e) => {
-                    let _ = writeln!(out, "{scene:<22} {name:<9} stopped: {}", first_sentence(&e));
+                    println!("{scene:<22} {name:<9} stopped: {}", first_sentence(&e.message));
                 }
             }
         }
     }
-    Ok(out)
+    Ok(outcome)
 }
 
 /// `cosim bench pump`: the scene at each coupling scheme, spacing and force amplitude (a
@@ -175,7 +217,7 @@ pub fn pump(
     spacings: &[f64],
     schemes: &[String],
     t_end: f64,
-) -> Result<String, String> {
+) -> Result<Outcome, String> {
     use crate::run::execute;
     let (source, text) = crate::scenes::resolve(scene)?;
     let base = schemas::scene::Scene::load(&source, &text, &[]).map_err(|e| e.to_string())?;
@@ -197,27 +239,28 @@ pub fn pump(
                     format!("membrane.force=\"{a}*({force})\""),
                 ];
                 let out = dir.join(&format!("{scheme}-{spacing}-{a}.mcap"));
+                let label = format!("bench pump {scheme} spacing {spacing} A = {a}");
                 plans.push((
                     (scheme.clone(), spacing, a),
-                    quiet_plan(&source, &text, &overrides, out)?,
+                    bench_plan(label, &source, &text, &overrides, out)?,
                 ));
             }
         }
     }
-    let mut out = String::new();
-    let _ = writeln!(
-        out,
+    let mut outcome = Outcome::default();
+    println!(
         "{source}: net area through x = {} per period of {} (force {force} times A), to t = {t_end}; mean and sample std over periods 2..N",
         base.fluid.flux_section.unwrap_or_default(),
         base.output.period.unwrap_or_default(),
     );
-    let _ = writeln!(
-        out,
+    println!(
         "{:<9} {:>8} {:>5} {:>9} {:>8}  {:>9} {:>9} {:>8}  per period",
         "scheme", "spacing", "A", "particles", "wall s", "mean", "std", "mean/std"
     );
     for ((scheme, spacing, a), plan) in &plans {
-        match execute(plan) {
+        let result = execute(plan);
+        outcome.count(result.is_ok());
+        match result {
             Ok(sum) => {
                 let areas: Vec<f64> = sum.flux_periods.iter().map(|f| f.0).collect();
                 let rest = areas.get(1..).unwrap_or(&[]);
@@ -230,8 +273,7 @@ pub fn pump(
                     format!("{:>8}", "-")
                 };
                 let list: Vec<String> = areas.iter().map(|x| format!("{x:.4}")).collect();
-                let _ = writeln!(
-                    out,
+                println!(
                     "{:<9} {:>8} {:>5} {:>9} {:>8.1}  {:>9.4} {:>9.4} {ratio}  {}",
                     scheme,
                     spacing,
@@ -244,34 +286,32 @@ pub fn pump(
                 );
             }
             Err(e) => {
-                let _ = writeln!(out, "{scheme:<9} {spacing:>8} {a:>5} stopped: {}", first_sentence(&e));
+                println!("{scheme:<9} {spacing:>8} {a:>5} stopped: {}", first_sentence(&e.message));
             }
         }
     }
-    Ok(out)
+    Ok(outcome)
 }
 
 /// `cosim bench droplet`: the surface membrane's accuracy against its cost (a drop settling
 /// to Young's parabola, by resolution and eps), and the sliding drop's speed against the
 /// slope and alpha (the droplet-slope scene with the hydrostatic liquid, in-process).
-pub fn droplet() -> Result<String, String> {
+pub fn droplet() -> Result<Outcome, String> {
     use membrane_node::bench::settle_drop;
-    let mut out = String::new();
-    let _ = writeln!(
-        out,
+    let mut outcome = Outcome::default();
+    println!(
         "drop at rest, no gravity, V = 0.1 on [0, 2], from a flatter start, 3000 steps (t = 60), tolerance 1e-8"
     );
-    let _ = writeln!(
-        out,
+    println!(
         "{:>6} {:>6} {:>8} {:>8} {:>11} {:>11} {:>9} {:>10} {:>9}",
         "theta", "M", "hx", "eps", "R error %", "slope err %", "wall s", "us/step", "iter/step"
     );
     for (theta, start) in [(20.0, 10.0), (45.0, 25.0), (60.0, 30.0), (90.0, 60.0)] {
         for (m, k) in [(200, 4.0), (400, 4.0), (800, 4.0), (1600, 4.0), (800, 8.0), (1600, 8.0)] {
             let d = settle_drop(theta, start, 0.1, m, k, 1e-8).map_err(|e| e.to_string())?;
+            outcome.count(true);
             let hx = 2.0 / m as f64;
-            let _ = writeln!(
-                out,
+            println!(
                 "{theta:>6} {m:>6} {hx:>8.5} {:>8.4} {:>11.3} {:>11.3} {:>9.2} {:>10.1} {:>9.1}",
                 k * hx,
                 100.0 * d.half_width_error,
@@ -282,12 +322,10 @@ pub fn droplet() -> Result<String, String> {
             );
         }
     }
-    let _ = writeln!(
-        out,
+    println!(
         "\nsliding drop (droplet-slope: V = 0.3, theta = 60, hydrostatic liquid, dt = 0.02), speed from the centroid over t in [2, 4]"
     );
-    let _ = writeln!(
-        out,
+    println!(
         "{:>7} {:>6} {:>10} {:>18} {:>12} {:>10} {:>10} {:>9}",
         "slope", "alpha", "speed", "alpha U / g sin", "nodes/step", "rear deg", "front deg", "wall s"
     );
@@ -300,9 +338,9 @@ pub fn droplet() -> Result<String, String> {
         (45.0, 2.0),
     ] {
         let r = slide(slope, alpha)?;
+        outcome.count(true);
         let sin = f64::to_radians(slope).sin();
-        let _ = writeln!(
-            out,
+        println!(
             "{slope:>7} {alpha:>6} {:>10.4} {:>18.4} {:>12.3} {:>10.2} {:>10.2} {:>9.2}",
             r.0,
             r.0 * alpha / sin,
@@ -312,7 +350,7 @@ pub fn droplet() -> Result<String, String> {
             r.3
         );
     }
-    Ok(out)
+    Ok(outcome)
 }
 
 /// droplet-slope at `slope_deg` and `alpha`, stepped in-process with the hydrostatic loads:

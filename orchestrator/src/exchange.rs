@@ -70,7 +70,8 @@ impl NodeLink {
                 format!("the {role} node did not answer within {s:.1} s (waiting for {what})")
             }
             TransportError::PeerGone(m) => m,
-            e => format!("the {role} node: {e}"),
+            // The wait is the orchestrator's own: the node did nothing wrong (yet).
+            e => format!("cosim's wait for the {role} node ({what}) failed: {e}"),
         })?;
         self.waits.push(start.elapsed().as_secs_f64());
         let h = *sample.user_header();

@@ -30,7 +30,15 @@ impl McapLog {
     pub fn create(path: &Path, scene_toml: &str, title: &str) -> Result<Self, String> {
         let err = |e: mcap::McapError| format!("{}: {e}", path.display());
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+            // create_dir_all says "File exists" of a parent that is a file: say what is wrong.
+            if let Some(file) = dir.ancestors().find(|a| a.exists()).filter(|a| !a.is_dir()) {
+                return Err(format!(
+                    "{}: cannot create the log: {} is not a directory",
+                    path.display(),
+                    file.display()
+                ));
+            }
+            std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create the directory: {e}", dir.display()))?;
         }
         let file = File::create(path).map_err(|e| format!("{}: cannot create: {e}", path.display()))?;
         let mut writer = mcap::WriteOptions::new()

@@ -36,6 +36,7 @@ fn main() -> ExitCode {
         } => {
             let plan = match load(&scene, &overrides) {
                 Ok((source, s)) => run::RunPlan {
+                    label: source.clone(),
                     source,
                     scene: s,
                     out: out.unwrap_or_else(|| run::default_out(&scene)),
@@ -50,10 +51,11 @@ fn main() -> ExitCode {
                     }
                     ExitCode::SUCCESS
                 }
-                Err(e) => fail(
+                Err(run::RunError { message, log: Some(log) }) => fail(
                     FAILED,
-                    &format!("{e} (the log up to the failure is in {})", plan.out.display()),
+                    &format!("{message} (the log up to the failure is in {})", log.display()),
                 ),
+                Err(run::RunError { message, log: None }) => fail(FAILED, &message),
             }
         }
         Cmd::Validate { scene, overrides } => match load(&scene, &overrides) {
@@ -143,58 +145,7 @@ fn main() -> ExitCode {
                 Err(render::RenderError::Failed(e)) => fail(FAILED, &e),
             }
         }
-        Cmd::Bench {
-            what: BenchWhat::Fluid { resolutions, full },
-        } => match fluid_node::bench::report(&resolutions, full) {
-            Ok(table) => {
-                print!("{table}");
-                ExitCode::SUCCESS
-            }
-            Err(e) => fail(FAILED, &e.to_string()),
-        },
-        Cmd::Bench {
-            what: BenchWhat::Coupling { t_end, tolerance },
-        } => match bench::coupling(t_end, tolerance) {
-            Ok(table) => {
-                print!("{table}");
-                ExitCode::SUCCESS
-            }
-            Err(e) => fail(FAILED, &e),
-        },
-        Cmd::Bench {
-            what:
-                BenchWhat::Pump {
-                    scene,
-                    amplitudes,
-                    spacings,
-                    schemes,
-                    t_end,
-                },
-        } => match bench::pump(&scene, &amplitudes, &spacings, &schemes, t_end) {
-            Ok(table) => {
-                print!("{table}");
-                ExitCode::SUCCESS
-            }
-            Err(e) => fail(BAD_INPUT, &e),
-        },
-        Cmd::Bench {
-            what: BenchWhat::Droplet,
-        } => match bench::droplet() {
-            Ok(table) => {
-                print!("{table}");
-                ExitCode::SUCCESS
-            }
-            Err(e) => fail(FAILED, &e),
-        },
-        Cmd::Bench {
-            what: BenchWhat::Membrane { steps },
-        } => match bench::membrane(steps) {
-            Ok(table) => {
-                print!("{table}");
-                ExitCode::SUCCESS
-            }
-            Err(e) => fail(FAILED, &e),
-        },
+        Cmd::Bench { what } => bench(what),
         Cmd::Node {
             role,
             run,
@@ -263,6 +214,34 @@ fn load(arg: &str, overrides: &[String]) -> Result<(String, Scene), String> {
         return Err(e.to_string());
     }
     Ok((source, scene))
+}
+
+/// Run a benchmark; its rows go to stdout as they are measured. Exit 1 if any run stopped.
+fn bench(what: BenchWhat) -> ExitCode {
+    let outcome = match what {
+        BenchWhat::Fluid { resolutions, full } => bench::fluid(&resolutions, full),
+        BenchWhat::Coupling { t_end, tolerance } => bench::coupling(t_end, tolerance),
+        BenchWhat::Pump {
+            scene,
+            amplitudes,
+            spacings,
+            schemes,
+            t_end,
+        } => match bench::pump(&scene, &amplitudes, &spacings, &schemes, t_end) {
+            Err(e) => return fail(BAD_INPUT, &e),
+            done => done,
+        },
+        BenchWhat::Droplet => bench::droplet(),
+        BenchWhat::Membrane { steps } => bench::membrane(steps),
+    };
+    match outcome {
+        Ok(o) if o.stopped == 0 => ExitCode::SUCCESS,
+        Ok(o) => fail(
+            FAILED,
+            &format!("{} of the benchmark's {} runs stopped (their rows say why)", o.stopped, o.runs),
+        ),
+        Err(e) => fail(FAILED, &e),
+    }
 }
 
 fn fail(code: u8, msg: &str) -> ExitCode {

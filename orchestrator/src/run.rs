@@ -25,6 +25,8 @@ use std::time::{Duration, Instant};
 /// A scene ready to run: where it came from, and where its log goes.
 pub struct RunPlan {
     pub source: String,
+    /// What the progress lines call the run.
+    pub label: String,
     pub scene: Scene,
     pub out: PathBuf,
     /// No progress on stderr (and, from `cosim run`, no summary).
@@ -55,13 +57,27 @@ impl RunDir {
     }
 }
 
-pub fn execute(plan: &RunPlan) -> Result<Summary, String> {
+/// A run that failed: why, and the log it leaves (none if it failed before the log was made).
+#[derive(Debug)]
+pub struct RunError {
+    pub message: String,
+    pub log: Option<PathBuf>,
+}
+
+impl std::fmt::Display for RunError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+pub fn execute(plan: &RunPlan) -> Result<Summary, RunError> {
+    let before_log = |message: String| RunError { message, log: None };
     let run = run_id();
-    let dir = RunDir::create(&run, &plan.scene)?;
-    let node = create_node(&run, "orchestrator").map_err(|e| e.to_string())?;
+    let dir = RunDir::create(&run, &plan.scene).map_err(before_log)?;
+    let node = create_node(&run, "orchestrator").map_err(|e| before_log(e.to_string()))?;
     // Shared memory left by runs that were killed is reclaimed here.
     node.try_cleanup_dead_nodes();
-    let mut log = McapLog::create(&plan.out, &plan.scene.to_toml(), &plan.scene.title)?;
+    let mut log = McapLog::create(&plan.out, &plan.scene.to_toml(), &plan.scene.title).map_err(before_log)?;
     let result = drive(plan, &run, &node, &dir, &mut log);
     // The log is closed on every path, so whatever was written stays readable.
     let closed = log.finish();
@@ -69,8 +85,12 @@ pub fn execute(plan: &RunPlan) -> Result<Summary, String> {
         // A node that died cannot remove its shared memory; do it for it.
         node.try_cleanup_dead_nodes();
     }
-    let summary = result?;
-    closed?;
+    let with_log = |message: String| RunError {
+        message,
+        log: Some(plan.out.clone()),
+    };
+    let summary = result.map_err(with_log)?;
+    closed.map_err(with_log)?;
     Ok(summary)
 }
 
@@ -112,7 +132,7 @@ fn drive(
 
     let steps = scene.steps();
     let dt = scene.time.dt;
-    let mut progress = Progress::new(&plan.source, steps, plan.quiet);
+    let mut progress = Progress::new(&plan.label, steps, plan.quiet);
     let mut stats = Stats::default();
     let started = Instant::now();
     if let Some(m) = membrane.as_mut() {

@@ -28,6 +28,7 @@
 //! `max(ceil(r_e), ceil(r_e_density), ceil(r_e_laplacian - 1))` layers in all (4 for the
 //! defaults: the number density reaches 3.1 spacings).
 
+use crate::speed::SpeedModel;
 use crate::scene::SceneError;
 use serde::{Deserialize, Serialize};
 
@@ -442,16 +443,12 @@ impl FluidSection {
         out
     }
 
-    /// The time-step limits from the speed estimate used at validation: the initial block
-    /// speed plus the smaller of free fall over the fluid's extent along gravity (down to
-    /// the lowest wall), sqrt(2 g H), and the viscous terminal speed across it, g D^2 / (8 nu).
-    pub fn step_limits(&self) -> StepLimits {
+    /// The speed a fluid with a free surface may reach ([`crate::speed`]): the initial block
+    /// speed plus the smaller of free fall over its extent along gravity (down to the lowest
+    /// wall), sqrt(2 g H), and the viscous terminal speed across it, g D^2 / (8 nu).
+    pub fn fall_speed(&self) -> f64 {
         let g = (self.gravity[0].powi(2) + self.gravity[1].powi(2)).sqrt();
-        let mut speed = self
-            .blocks
-            .iter()
-            .map(|b| b.velocity[0].hypot(b.velocity[1]))
-            .fold(0.0, f64::max);
+        let mut speed = crate::speed::block_speed(self);
         if g > 0.0 && !self.blocks.is_empty() {
             let down = [self.gravity[0] / g, self.gravity[1] / g];
             let across = [-down[1], down[0]];
@@ -481,6 +478,11 @@ impl FluidSection {
             };
             speed += free_fall.min(terminal);
         }
+        speed
+    }
+
+    /// The time-step limits for a fluid whose largest speed is `speed`.
+    pub fn step_limits(&self, speed: f64) -> StepLimits {
         let l0 = self.spacing;
         StepLimits {
             speed,
@@ -497,13 +499,20 @@ impl FluidSection {
         }
     }
 
-    /// Check a fixed time step (`time.dt`, when `adaptive_dt` is false) against the Courant
-    /// and viscous limits. With `adaptive_dt` the solver picks sub-steps and this passes.
+    /// Check a fixed time step (`time.dt`, when `adaptive_dt` is false) of a fluid with a free
+    /// surface against the Courant and viscous limits. With `adaptive_dt` the solver picks
+    /// sub-steps and this passes.
     pub fn validate_step(&self, file: &str, dt: f64) -> Result<(), SceneError> {
+        self.check_step(file, dt, self.fall_speed(), SpeedModel::Fall)
+    }
+
+    /// Check a fixed time step against the limits at the largest speed `speed`, estimated by
+    /// `model` (named in the message).
+    pub fn check_step(&self, file: &str, dt: f64, speed: f64, model: SpeedModel) -> Result<(), SceneError> {
         if !self.enabled() || self.adaptive_dt {
             return Ok(());
         }
-        let lim = self.step_limits();
+        let lim = self.step_limits(speed);
         let bad = |problem: String| {
             Err(SceneError {
                 file: file.into(),
@@ -514,19 +523,20 @@ impl FluidSection {
         if dt > lim.courant_dt {
             return bad(format!(
                 "the fixed step {dt} breaks the fluid's Courant limit: dt * u / spacing = {:.3} > fluid.courant = {} \
-                 with u = {:.4} (initial speed plus the smaller of sqrt(2 g H) and g D^2/(8 nu)); the largest \
-                 allowed dt is {:.4e}, or set fluid.adaptive_dt = true",
+                 with u = {:.4} estimated as {}; the largest fixed dt that passes is {:.3e}, or set \
+                 fluid.adaptive_dt = true (sub-steps under the limit, sized by the speeds as they come)",
                 dt * lim.speed / self.spacing,
                 self.courant,
                 lim.speed,
-                lim.courant_dt
+                model.describe(),
+                largest_passing(lim.courant_dt)
             ));
         }
         if dt > lim.viscous_dt {
             return bad(format!(
                 "the fixed step {dt} breaks the fluid's viscous limit dt <= {VISCOUS_NUMBER} rho spacing^2 / mu; \
-                 the largest allowed dt is {:.4e}, or set fluid.adaptive_dt = true",
-                lim.viscous_dt
+                 the largest fixed dt that passes is {:.3e}, or set fluid.adaptive_dt = true",
+                largest_passing(lim.viscous_dt)
             ));
         }
         Ok(())
@@ -906,5 +916,17 @@ box = [0.0, 0.4, 0.0, 0.3]
         assert!(tank.locate([-0.05, -0.05]).unwrap().solid);
         assert!(!tank.locate([0.05, 0.05]).unwrap().solid);
         assert!(tank.locate([1.05, 0.5]).unwrap().solid);
+    }
+}
+
+/// `limit` rounded down to four significant digits, so that the number a message prints is
+/// itself a step that passes.
+fn largest_passing(limit: f64) -> f64 {
+    let scale = 10f64.powi(limit.log10().floor() as i32 - 3);
+    let d = (limit / scale).floor() * scale;
+    if d <= limit {
+        d
+    } else {
+        limit
     }
 }

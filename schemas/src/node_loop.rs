@@ -73,7 +73,8 @@ pub fn serve<S: Stepper>(
     loop {
         let sample = end.receive(idle, &mut alive).map_err(|e| match e {
             TransportError::Timeout(secs) => format!("no command from the orchestrator for {secs:.0} s"),
-            e => e.to_string(),
+            TransportError::PeerGone(m) => m,
+            e => format!("this node's wait for the orchestrator's next command failed: {e}"),
         })?;
         let cmd: Command = *sample.user_header();
         match CommandKind::from_u32(cmd.kind) {
