@@ -846,6 +846,18 @@ impl FluidSection {
     }
 }
 
+/// `limit` rounded down to four significant digits, so that the number a message prints is
+/// itself a step that passes.
+fn largest_passing(limit: f64) -> f64 {
+    let scale = 10f64.powi(limit.log10().floor() as i32 - 3);
+    let d = (limit / scale).floor() * scale;
+    if d <= limit {
+        d
+    } else {
+        limit
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -916,17 +928,5 @@ box = [0.0, 0.4, 0.0, 0.3]
         assert!(tank.locate([-0.05, -0.05]).unwrap().solid);
         assert!(!tank.locate([0.05, 0.05]).unwrap().solid);
         assert!(tank.locate([1.05, 0.5]).unwrap().solid);
-    }
-}
-
-/// `limit` rounded down to four significant digits, so that the number a message prints is
-/// itself a step that passes.
-fn largest_passing(limit: f64) -> f64 {
-    let scale = 10f64.powi(limit.log10().floor() as i32 - 3);
-    let d = (limit / scale).floor() * scale;
-    if d <= limit {
-        d
-    } else {
-        limit
     }
 }
