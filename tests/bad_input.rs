@@ -307,3 +307,13 @@ fn a_droplet_scene_with_impossible_surface_keys_is_refused_by_key() {
     );
     rejects("hydrostatic-rho", DROP, &["fluid.rho=0"], &["fluid.rho", "positive"]);
 }
+
+/// A log that cannot be made: the message names the path that is not a directory (not
+/// "File exists"), and does not point at a log that was never written.
+#[test]
+fn an_out_path_under_a_file_is_named_and_no_log_is_claimed() {
+    let (code, stderr) = cosim(&["run", "string", "--set", "time.t_end=0.1", "--out", "/dev/full/x.mcap"]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(stderr.contains("/dev/full is not a directory"), "{stderr}");
+    assert!(!stderr.contains("File exists") && !stderr.contains("the log up to"), "{stderr}");
+}

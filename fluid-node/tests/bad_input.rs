@@ -110,7 +110,13 @@ fn fixed_step_over_the_courant_limit_is_rejected_with_the_largest_allowed_dt() {
         BASE.replace("dt = 1e-4", "dt = 2e-3"),
         block([0.0, 0.2], [0.0, 0.1])
     );
-    expect(&text, "time.dt", &["Courant", "largest allowed dt is 1.4278e-3"]);
+    expect(
+        &text,
+        "time.dt",
+        &["Courant", "largest fixed dt that passes is 1.427e-3", "fluid.adaptive_dt = true"],
+    );
+    // The step the message names passes.
+    assert!(load(&text.replace("dt = 2e-3", "dt = 1.427e-3")).is_ok());
     // The factory refuses it too (a scene that skipped Scene::validate), and adaptive
     // stepping accepts it.
     let ok = Scene::load("ok.toml", &text.replace("dt = 2e-3", "dt = 1e-4"), &[]).unwrap();
@@ -136,7 +142,7 @@ fn fixed_step_over_the_viscous_limit_is_rejected() {
             .replace("spacing = 0.01", "spacing = 0.01\ngravity = [0.0, 0.0]"),
         block([0.0, 0.2], [0.0, 0.1])
     );
-    expect(&text, "time.dt", &["viscous", "2.0000e-3"]);
+    expect(&text, "time.dt", &["viscous", "largest fixed dt that passes is 2.000e-3"]);
 }
 
 #[test]

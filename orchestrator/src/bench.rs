@@ -141,12 +141,14 @@ fn first_sentence(e: &str) -> &str {
 /// and the exchange's share of the step time; explicit coupling alongside where it is stable.
 pub fn coupling(t_end: f64, tolerance: f64) -> Result<Outcome, String> {
     use crate::run::execute;
-    let cases: [(&str, &[&str], &str); 2] = [
-        ("membrane-wave", &[], "validation: added mass 0.58 x membrane"),
+    // (scene, overrides, what it is, whether explicit coupling is stable on it)
+    let cases: [(&str, &[&str], &str, bool); 2] = [
+        ("membrane-wave", &[], "validation: added mass 0.58 x membrane", true),
         (
             "membrane-wave-light",
             &["fluid.spacing=0.025", "membrane.elements=40"],
-            "hard case: added mass 35 x membrane (half resolution)",
+            "hard case: added mass 35 x membrane (half resolution); explicit coupling must stop as unstable",
+            false,
         ),
     ];
     let schemes: [(&str, &[&str]); 4] = [
@@ -170,7 +172,7 @@ pub fn coupling(t_end: f64, tolerance: f64) -> Result<Outcome, String> {
         "{:<22} {:<9} {:>6} {:>8} {:>6} {:>11} {:>9} {:>12} {:>10}",
         "scene", "scheme", "steps", "passes", "most", "unconverged", "wall s", "exchange p50", "exch share"
     );
-    for (scene, extra, what) in cases {
+    for (scene, extra, what, explicit_stable) in cases {
         println!("# {scene}: {what}");
         for (name, keys) in schemes {
             let mut overrides: Vec<String> = extra.iter().chain(keys.iter()).map(|s| s.to_string()).collect();
@@ -180,7 +182,13 @@ pub fn coupling(t_end: f64, tolerance: f64) -> Result<Outcome, String> {
             let label = format!("bench coupling {scene} {name}");
             let plan = bench_plan(label, &source, &text, &overrides, dir.join(&format!("{scene}-{name}.mcap")))?;
             let result = execute(&plan);
-            outcome.count(result.is_ok());
+            // The added-mass instability caught is the row's finding, not a failed run.
+            let expected_stop = name == "explicit" && !explicit_stable;
+            match &result {
+                Err(e) if expected_stop => outcome.count(e.message.contains("unstable")),
+                Ok(_) if expected_stop => outcome.count(false),
+                r => outcome.count(r.is_ok()),
+            }
             match result {
                 Ok(sum) => {
                     let c = sum.coupling.as_ref();

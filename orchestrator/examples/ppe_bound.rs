@@ -4,7 +4,8 @@
 //! (set-up included) to the default tolerance 1e-9, with each preconditioner. A step cannot be faster than its solve:
 //! the solve's time per unknown bounds the particle-steps per second from above.
 //!
-//! `cargo run --release -p fluid-node --example ppe_bound -- [side] [re] [threads]`
+//! `cargo run --release --example ppe_bound -- [side] [re] [threads]` (an example of the
+//! orchestrator's package, so that it shares the build of `cosim`)
 //! (defaults 60, 4.0, 1: about the 3200 fluid particles of the dam break at a/40).
 
 use fluid_node::ppe::{pcg, Csr, Preconditioner, SolveOptions};
