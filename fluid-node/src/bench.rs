@@ -212,7 +212,8 @@ pub fn report(
     }
     line("\nHydrostatic tank (0.1 m wide, H = 0.2 m, spacing 5 mm, dt 5e-4, sampled over t in [0.5, 1] s):");
     for solver in crate::solver::SOLVER_NAMES {
-        let n = hydrostatic(solver)?;
+        let label = format!("bench fluid hydrostatic {solver}");
+        let n = hydrostatic_with(solver, &mut |t, t_end| progress(&label, t, t_end))?;
         line(&format!(
             "{:<10} bottom pressure / rho g (H - y) = {:.4}   std / rho g H = {:.3e}   ({} samples)",
             solver, n.ratio, n.std_over_rho_g_h, n.samples
@@ -223,6 +224,14 @@ pub fn report(
 
 /// The hydrostatic case of tests/hydrostatic_pressure.rs, with the bottom-pressure noise.
 pub fn hydrostatic(solver: &str) -> Result<crate::validation::HydrostaticNoise, FluidError> {
+    hydrostatic_with(solver, &mut |_, _| {})
+}
+
+/// [`hydrostatic`], telling `progress` the simulated time and the end time after each step.
+fn hydrostatic_with(
+    solver: &str,
+    progress: &mut dyn FnMut(f64, f64),
+) -> Result<crate::validation::HydrostaticNoise, FluidError> {
     let (w, depth) = (0.1, 0.2);
     let section = FluidSection {
         solver: solver.into(),
@@ -242,5 +251,5 @@ pub fn hydrostatic(solver: &str) -> Result<crate::validation::HydrostaticNoise, 
     let dt = 5e-4;
     let mut fluid = build(&section, dt)?;
     let rho = section.rho;
-    crate::validation::hydrostatic_noise(fluid.as_mut(), rho, depth, dt, 0.5, 1.0)
+    crate::validation::hydrostatic_noise(fluid.as_mut(), rho, depth, dt, 0.5, 1.0, progress)
 }

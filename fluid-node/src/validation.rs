@@ -164,12 +164,14 @@ pub fn hydrostatic_noise(
     dt: f64,
     t_settle: f64,
     t_end: f64,
+    progress: &mut dyn FnMut(f64, f64),
 ) -> Result<HydrostaticNoise, FluidError> {
     let l0 = fluid.spacing();
     let (mut p_sum, mut ref_sum) = (0.0, 0.0);
     let (mut s1, mut s2, mut n) = (0.0, 0.0, 0usize);
     while fluid.time() < t_end - 1e-9 * dt {
         fluid.step(dt)?;
+        progress(fluid.time(), t_end);
         if fluid.time() > t_settle {
             let (p, r, c) = bottom_pressure(fluid.particles(), l0, rho, G, depth);
             p_sum += p;

@@ -61,10 +61,14 @@ pub fn membrane(steps: usize) -> Result<Outcome, String> {
                     continue;
                 }
                 let fail = |e| format!("{solver} at M = {m}, dt = {dt}: {e}");
-                // Size each measurement to about MEASURE_SECONDS from a short first timing.
+                // Size each measurement to about MEASURE_SECONDS from a short first timing;
+                // a first timing that already took that long is the measurement.
                 let probe = run(solver, m, dt, 3).map_err(fail)?;
                 let n = ((MEASURE_SECONDS * probe.steps_per_second) as usize).clamp(3, steps.max(3) * 100);
-                let row = run(solver, m, dt, n).map_err(fail)?;
+                let row = match probe.seconds >= MEASURE_SECONDS || n == probe.steps {
+                    true => probe,
+                    false => run(solver, m, dt, n).map_err(fail)?,
+                };
                 outcome.count(true);
                 println!(
                     "{:<12} {:>8} {:>8.0e} {:>8} {:>12.4} {:>14.1} {:>10.1}",
@@ -97,10 +101,10 @@ pub fn fluid(resolutions: &[usize], full: bool) -> Result<Outcome, String> {
             if let Some((_, p)) = &current {
                 p.finish();
             }
-            current = Some((label.to_string(), crate::progress::Progress::new(label, total, false)));
+            current = Some((label.to_string(), crate::progress::Progress::counting(label, total, "ms simulated", false)));
         }
         if let Some((_, p)) = current.as_mut() {
-            p.update((t * 1e3).round() as u64, || format!("t = {t:.3} of {t_end:.3} s"));
+            p.update((t * 1e3).round() as u64, || format!("t = {t:.3} s"));
         }
     };
     let result = fluid_node::bench::report(resolutions, full, &mut |l| println!("{l}"), &mut progress);

@@ -15,6 +15,7 @@ const BAR_EVERY: Duration = Duration::from_millis(100);
 pub struct Progress {
     label: String,
     total: u64,
+    unit: &'static str,
     bar: Option<ProgressBar>,
     lines: bool,
     started: Instant,
@@ -22,14 +23,18 @@ pub struct Progress {
 }
 
 impl Progress {
-    /// Progress of `total` units of work (steps), reported under `label`; nothing at all if
-    /// `quiet`.
+    /// Progress of `total` steps, reported under `label`; nothing at all if `quiet`.
     pub fn new(label: &str, total: u64, quiet: bool) -> Self {
+        Self::counting(label, total, "steps", quiet)
+    }
+
+    /// Progress of `total` of `unit` (`steps`, `ms simulated`).
+    pub fn counting(label: &str, total: u64, unit: &'static str, quiet: bool) -> Self {
         let terminal = std::io::stderr().is_terminal();
         let bar = (!quiet && terminal).then(|| {
             let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
             if let Ok(style) = ProgressStyle::with_template(&format!(
-                "{{spinner}} {label} [{{elapsed_precise}}] {{wide_bar}} {{pos}}/{{len}} steps ({{eta}} left)"
+                "{{spinner}} {label} [{{elapsed_precise}}] {{wide_bar}} {{pos}}/{{len}} {unit} ({{eta}} left)"
             )) {
                 bar.set_style(style);
             }
@@ -39,6 +44,7 @@ impl Progress {
         Self {
             label: label.to_string(),
             total,
+            unit,
             bar,
             lines: !quiet && !terminal,
             started: now,
@@ -69,10 +75,11 @@ impl Progress {
             _ => format!("about {} left", duration(wall * (self.total - done.min(self.total)) as f64 / done as f64)),
         };
         eprintln!(
-            "cosim: {}: {}/{} steps, {}, {} wall, {left}",
+            "cosim: {}: {}/{} {}, {}, {} wall, {left}",
             self.label,
             done,
             self.total,
+            self.unit,
             detail(),
             duration(wall)
         );
