@@ -140,25 +140,32 @@ fn glass_runs_as_three_processes_with_area_and_volume_conserved() {
     assert!(messages(&out).iter().any(|(t, _, _)| t == "/fluid/particles"));
 }
 
-#[test]
-fn added_mass_lowers_the_membrane_frequency_as_linear_theory_says() {
-    let out = out_file("membrane-wave");
-    // three periods of the coupled mode (T = 0.688)
-    run_ok(&[
-        "run",
-        "membrane-wave",
-        "--quiet",
-        "--set",
-        "time.t_end=2.1",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    let (omega, _) = mode_frequency(&out);
-    // omega^2 = gamma k^2 / (sigma + rho / (k tanh kH)), k = 2 pi, H = 0.25, sigma = 0.3
+/// `membrane-wave` with `overrides`, three periods of the coupled mode (T = 0.688): the
+/// mode's measured angular frequency.
+fn membrane_wave_omega(name: &str, overrides: &[&str]) -> f64 {
+    let out = out_file(name);
+    let mut args = vec!["run", "membrane-wave", "--quiet", "--set", "time.t_end=2.1"];
+    for o in overrides {
+        args.extend(["--set", o]);
+    }
+    args.extend(["--out", out.to_str().unwrap()]);
+    run_ok(&args);
+    mode_frequency(&out).0
+}
+
+/// Linear theory of membrane-wave's mode (k = 2 pi, H = 0.25, sigma = 0.3, gamma = rho = 1)
+/// under gravity g: omega^2 = (gamma k^2 + rho g) / (sigma + rho / (k tanh kH)).
+fn linear_theory_omega(g: f64) -> f64 {
     let k = 2.0 * std::f64::consts::PI;
     let added = 1.0 / (k * (k * 0.25).tanh());
-    let theory = (k * k / (0.3 + added)).sqrt();
-    let vacuum = (k * k / 0.3).sqrt();
+    ((k * k + g) / (0.3 + added)).sqrt()
+}
+
+#[test]
+fn added_mass_lowers_the_membrane_frequency_as_linear_theory_says() {
+    let omega = membrane_wave_omega("membrane-wave", &[]);
+    let theory = linear_theory_omega(0.0);
+    let vacuum = (4.0 * std::f64::consts::PI.powi(2) / 0.3).sqrt();
     // 3 %: twice the scatter seen across resolutions and dt; a missing added mass is +26 %,
     // a doubled one -14 %.
     assert!(
@@ -172,27 +179,12 @@ fn added_mass_lowers_the_membrane_frequency_as_linear_theory_says() {
 /// at the scene's own dt, and the hydrostatic pressure stiffens the mode by rho g.
 #[test]
 fn membrane_wave_under_gravity_runs_at_its_own_dt_stiffened_by_rho_g() {
-    let out = out_file("membrane-wave-gravity");
-    let g = ["--set", "fluid.gravity=[0, -9.81]"];
-    let shown = run_ok(&["validate", "membrane-wave", g[0], g[1]]);
+    let gravity = "fluid.gravity=[0, -9.81]";
+    let shown = run_ok(&["validate", "membrane-wave", "--set", gravity]);
     assert!(shown.contains("ok (1380 steps of 0.005"), "{shown}");
-    run_ok(&[
-        "run",
-        "membrane-wave",
-        "--quiet",
-        g[0],
-        g[1],
-        "--set",
-        "time.t_end=2.1",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    let (omega, _) = mode_frequency(&out);
-    // omega^2 = (gamma k^2 + rho g) / (sigma + rho / (k tanh kH)): 10.20 (9.13 without gravity;
-    // a wrong sign of rho g gives 7.9)
-    let k = 2.0 * std::f64::consts::PI;
-    let added = 1.0 / (k * (k * 0.25).tanh());
-    let theory = ((k * k + 9.81) / (0.3 + added)).sqrt();
+    let omega = membrane_wave_omega("membrane-wave-gravity", &[gravity]);
+    // 10.20 (9.13 without gravity; a wrong sign of rho g gives 7.9)
+    let theory = linear_theory_omega(9.81);
     assert!(
         ((omega - theory) / theory).abs() < 0.03,
         "omega {omega} vs linear theory {theory}"

@@ -6,8 +6,6 @@
 
 use std::collections::BTreeSet;
 use std::path::Path;
-use std::process::Stdio;
-use std::time::Duration;
 
 mod common;
 use common::*;
@@ -62,14 +60,7 @@ fn runs_leave_no_shared_memory_and_no_temporary_files_on_any_ending() {
     run_fails(&["run", "membrane-wave-light", "--quiet", "--out", o]);
     assert_nothing_left("a run stopped as unstable", &shm, &temp);
 
-    let mut run = cosim()
-        .args(["run", "glass", "--quiet", "--set", "time.t_end=1000", "--out", o])
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let node = first_child(run.id());
-    std::thread::sleep(Duration::from_millis(500));
-    let (status, _, stderr) = kill_and_wait(node, &mut run, Duration::from_secs(5));
+    let (status, _, stderr, _) = kill_first_node(&["run", "glass", "--quiet", "--set", "time.t_end=1000", "--out", o]);
     assert!(!status.success(), "{stderr}");
     assert_nothing_left("a run whose membrane node was killed", &shm, &temp);
 

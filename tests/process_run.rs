@@ -277,23 +277,15 @@ fn two_runs_at_once_do_not_collide() {
 #[test]
 fn a_killed_membrane_node_is_named_and_the_log_stays_readable() {
     let out = out_file("killed");
-    let mut run = cosim()
-        .args([
-            "run",
-            "string",
-            "--quiet",
-            "--set",
-            "time.t_end=100000",
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    // let it run a little, then kill its node
-    let node = first_child(run.id());
-    std::thread::sleep(Duration::from_millis(500));
-    let (status, took, stderr) = kill_and_wait(node, &mut run, Duration::from_secs(5));
+    let (status, took, stderr, node) = kill_first_node(&[
+        "run",
+        "string",
+        "--quiet",
+        "--set",
+        "time.t_end=100000",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(!status.success(), "cosim must fail when its node dies");
     assert!(took < Duration::from_secs(2), "cosim took {took:?} to notice");
     assert!(

@@ -212,6 +212,21 @@ pub fn kill_and_wait(
     (status, took, err)
 }
 
+/// Start `cosim` with `args`, let it run half a second, SIGKILL its first node (the
+/// membrane's, or the fluid's when there is no membrane) and wait for cosim to exit: its
+/// status, how long it took to notice, its stderr, and the killed node's pid.
+pub fn kill_first_node(args: &[&str]) -> (std::process::ExitStatus, Duration, String, u32) {
+    let mut run = cosim()
+        .args(args)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let node = first_child(run.id());
+    std::thread::sleep(Duration::from_millis(500));
+    let (status, took, stderr) = kill_and_wait(node, &mut run, Duration::from_secs(5));
+    (status, took, stderr, node)
+}
+
 /// One particle of a logged `foxglove.PointCloud` (the 32-byte points of /fluid/particles).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Particle {
