@@ -29,28 +29,16 @@ fn iceoryx_files() -> BTreeSet<String> {
     out
 }
 
-/// The `cosim*` entries of the temporary directory.
-fn temp_entries() -> BTreeSet<String> {
-    std::fs::read_dir(std::env::temp_dir())
-        .map(|d| {
-            d.flatten()
-                .map(|e| e.file_name().to_string_lossy().into_owned())
-                .filter(|n| n.starts_with("cosim"))
-                .collect()
-        })
-        .unwrap_or_default()
-}
-
 fn assert_nothing_left(what: &str, shm: &BTreeSet<String>, temp: &BTreeSet<String>) {
     let shm_left: Vec<String> = iceoryx_files().difference(shm).cloned().collect();
     assert!(shm_left.is_empty(), "{what}: shared memory left behind: {shm_left:?}");
-    let temp_left: Vec<String> = temp_entries().difference(temp).cloned().collect();
+    let temp_left: Vec<String> = cosim_temp_entries().difference(temp).cloned().collect();
     assert!(temp_left.is_empty(), "{what}: left in {}: {temp_left:?}", std::env::temp_dir().display());
 }
 
 #[test]
 fn runs_leave_no_shared_memory_and_no_temporary_files_on_any_ending() {
-    let (shm, temp) = (iceoryx_files(), temp_entries());
+    let (shm, temp) = (iceoryx_files(), cosim_temp_entries());
     let out = out_file("leftovers");
     let o = out.to_str().unwrap();
 
@@ -64,7 +52,7 @@ fn runs_leave_no_shared_memory_and_no_temporary_files_on_any_ending() {
     assert!(!status.success(), "{stderr}");
     assert_nothing_left("a run whose membrane node was killed", &shm, &temp);
 
-    run_ok(&["bench", "coupling", "--t-end", "0.01"]);
+    run_ok(&["bench", "coupling", "--t-end", "0.02"]);
     assert_nothing_left("the coupling benchmark", &shm, &temp);
     run_ok(&["bench", "pump", "--amplitudes", "1", "--t-end", "0.05"]);
     assert_nothing_left("the pump benchmark", &shm, &temp);

@@ -65,6 +65,7 @@ fn every_readme_command_runs_as_shown() {
     let work = scratch().join("readme");
     std::fs::create_dir_all(&work).unwrap();
     let path = format!("{}:{}", bin.display(), std::env::var("PATH").unwrap_or_default());
+    let temp_before = cosim_temp_entries();
     let commands = readme_commands(&examples);
     assert!(commands.len() >= 15, "too few README commands found: {commands:?}");
     assert!(commands[0] == "cosim run", "the main command: {:?}", commands[0]);
@@ -80,5 +81,7 @@ fn every_readme_command_runs_as_shown() {
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert!(out.status.success(), "README command `{line}` failed ({}): {stderr}", out.status);
         assert!(!stderr.contains("panicked"), "`{line}`: {stderr}");
+        let left: Vec<String> = cosim_temp_entries().difference(&temp_before).cloned().collect();
+        assert!(left.is_empty(), "`{line}` left {left:?} in the temporary directory");
     }
 }

@@ -28,6 +28,19 @@ pub fn scratch() -> &'static Path {
     })
 }
 
+/// The `cosim*` entries of the system's temporary directory (runs and benchmarks make their
+/// folders there and must remove them).
+pub fn cosim_temp_entries() -> std::collections::BTreeSet<String> {
+    std::fs::read_dir(std::env::temp_dir())
+        .map(|d| {
+            d.flatten()
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|n| n.starts_with("cosim"))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
 pub fn out_file(name: &str) -> PathBuf {
     scratch().join(format!("{name}.mcap"))
 }
