@@ -304,11 +304,8 @@ impl Factor {
 
     /// Symmetric Gauss-Seidel, M = (D + A_L) D^-1 (D + A_L)^T with D the diagonal and A_L the
     /// strict lower triangle of A: L = (D + A_L) D^-1/2, a scaling of A's own entries, so the
-    /// set-up costs one pass over the lower triangle where IC(0) costs a factorisation. Under
-    /// the coarse level it needs no more iterations than IC(0) (dam break at a/40, t < 0.15 s:
-    /// `mps` 16.4 -> 13.8, `mps-hs-hl` 17.9 -> 12.4); alone, on small systems, about 1.35
-    /// times as many (a/20: 20.2 -> 27.0) for about the same time (docs/fluid.md). Positive
-    /// definite for any SPD A.
+    /// set-up costs one pass over the lower triangle where IC(0) costs a factorisation; the
+    /// iteration counts of both are compared in docs/fluid.md. Positive definite for any SPD A.
     pub fn gauss_seidel(a: &Csr, split: [usize; 2]) -> Factor {
         let (row_start, col, mut val, diag_a) = lower(a, 0.0, &[]);
         // A's diagonal is positive where A is definite; a pivot that is not is replaced, as in

@@ -64,7 +64,7 @@ pub struct FluidSection {
     pub mu: f64,
     /// Body force per unit mass, `[gx, gy]`. Default `[0, -9.81]`.
     pub gravity: [f64; 2],
-    /// Kernel radius for the number density and the gradient, in spacings. Default 2.1.
+    /// Kernel radius of the gradient (and of `mps-hs-hl`'s number density), in spacings. Default 2.1.
     pub r_e: f64,
     /// Kernel radius for the Laplacians (viscosity and pressure), in spacings. Default 4.0
     /// (Koshizuka & Oka 1996).
@@ -143,8 +143,8 @@ pub struct FluidSection {
     pub membrane_rise: Option<f64>,
 }
 
-/// The preconditioner M = L L^T of the pressure CG (L lower triangular); from a few thousand
-/// unknowns on, a coarse level over aggregates of particles is added to either.
+/// The preconditioner M = L L^T of the pressure CG (L lower triangular); from 1500 unknowns
+/// on (`fluid_node::ppe::DEFLATE_MIN`), a coarse level over aggregates of particles is added to either.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Preconditioner {
