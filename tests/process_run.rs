@@ -399,6 +399,12 @@ fn a_killed_orchestrator_leaves_a_readable_log_and_no_orphan_node() {
         }
     }
     assert!(n > 10, "only {n} states survived the kill");
+    // The killed run could not remove its folder; the next run does.
+    let dead = format!("cosim-{}-", run.id());
+    assert!(cosim_temp_entries().iter().any(|e| e.starts_with(&dead)), "no folder of the killed run");
+    run_ok(&["run", "string", "--quiet", "--set", "time.t_end=0.01", "--out", out.to_str().unwrap()]);
+    let left: Vec<String> = cosim_temp_entries().into_iter().filter(|e| e.starts_with(&dead)).collect();
+    assert!(left.is_empty(), "the next run left the killed run's {left:?}");
 }
 
 #[test]

@@ -60,7 +60,9 @@ impl Deflation {
             return None;
         }
         let az = az_rows(a, &agg0, k);
-        let e = coarse_matrix(&az, &group(&agg0, k), k);
+        // E's columns are aggregates, below k: it cannot be malformed, and if it were, the
+        // one-level preconditioner would serve alone.
+        let e = coarse_matrix(&az, &group(&agg0, k), k).ok()?;
         let perm = rcm(&e);
         let agg: Vec<u32> = agg0.iter().map(|&c| perm[c as usize]).collect();
         let chol = Envelope::factor(&e, &perm)?;
@@ -75,8 +77,8 @@ impl Deflation {
         let azt_start = count.clone();
         let mut azt_col = vec![0u32; az.col.len()];
         let mut azt_val = vec![0.0; az.col.len()];
-        for i in 0..a.n {
-            for e in az.row_start[i]..az.row_start[i + 1] {
+        for i in 0..a.n() {
+            for e in az.row(i) {
                 let c = perm[az.col[e] as usize] as usize;
                 azt_col[count[c]] = i as u32;
                 azt_val[count[c]] = az.val[e];
@@ -155,12 +157,13 @@ fn group(agg: &[u32], k: usize) -> (Vec<usize>, Vec<u32>) {
 /// aggregated strong neighbour) starts aggregates with its free strong neighbours. Returns the
 /// aggregate of each unknown and their number.
 fn aggregate(a: &Csr, theta: f64, max_off: &[f64]) -> (Vec<u32>, usize) {
-    let n = a.n;
+    let n = a.n();
     let strong = |i: usize| {
         let max_i = max_off[i];
-        (a.row_start[i]..a.row_start[i + 1]).filter_map(move |e| {
-            let j = a.col[e] as usize;
-            (j != i && a.val[e].abs() >= theta * crate::ppe::max2(max_i, max_off[j]) && a.val[e] != 0.0)
+        let (cols, vals) = (a.cols(), a.vals());
+        a.row(i).filter_map(move |e| {
+            let j = cols[e] as usize;
+            (j != i && vals[e].abs() >= theta * crate::ppe::max2(max_i, max_off[j]) && vals[e] != 0.0)
                 .then_some((j, e))
         })
     };
@@ -187,8 +190,8 @@ fn aggregate(a: &Csr, theta: f64, max_off: &[f64]) -> (Vec<u32>, usize) {
             }
             let mut best = (0.0, NONE);
             for (j, e) in strong(i) {
-                if first[j] != NONE && a.val[e].abs() > best.0 {
-                    best = (a.val[e].abs(), first[j]);
+                if first[j] != NONE && a.vals()[e].abs() > best.0 {
+                    best = (a.vals()[e].abs(), first[j]);
                 }
             }
             best.1
@@ -208,27 +211,41 @@ fn aggregate(a: &Csr, theta: f64, max_off: &[f64]) -> (Vec<u32>, usize) {
     (agg, k as usize)
 }
 
-/// The rows of AZ: row i lists (c, sum_{j in c} a_ij), c in order of first appearance; by
-/// fixed chunks of rows in parallel.
-fn az_rows(a: &Csr, agg: &[u32], k: usize) -> Csr {
-    let chunks = a.n.div_ceil(ROWS);
+/// The rows of AZ (n x k): row i lists (c, sum_{j in c} a_ij), c in order of first
+/// appearance (so not a [`Csr`], whose columns are sorted and square).
+struct AzRows {
+    row_start: Vec<usize>,
+    col: Vec<u32>,
+    val: Vec<f64>,
+}
+
+impl AzRows {
+    fn row(&self, i: usize) -> std::ops::Range<usize> {
+        self.row_start[i]..self.row_start[i + 1]
+    }
+}
+
+/// The rows of AZ, by fixed chunks of rows in parallel.
+fn az_rows(a: &Csr, agg: &[u32], k: usize) -> AzRows {
+    let chunks = a.n().div_ceil(ROWS);
+    let (cols, vals) = (a.cols(), a.vals());
     let parts: Vec<(Vec<usize>, Vec<u32>, Vec<f64>)> = (0..chunks)
         .into_par_iter()
         .map(|ch| {
-            let rows = ch * ROWS..((ch + 1) * ROWS).min(a.n);
+            let rows = ch * ROWS..((ch + 1) * ROWS).min(a.n());
             let mut at = vec![NONE; k];
             let (mut len, mut col, mut val) = (Vec::with_capacity(rows.len()), Vec::new(), Vec::new());
             for i in rows {
                 let base = col.len();
                 // Runs of columns in one aggregate (common: both are in cell order) are summed
                 // in a register first, which keeps the scatter's store-load chain short.
-                let (mut e, hi) = (a.row_start[i], a.row_start[i + 1]);
+                let std::ops::Range { start: mut e, end: hi } = a.row(i);
                 while e < hi {
-                    let c = agg[a.col[e] as usize];
-                    let mut s = a.val[e];
+                    let c = agg[cols[e] as usize];
+                    let mut s = vals[e];
                     e += 1;
-                    while e < hi && agg[a.col[e] as usize] == c {
-                        s += a.val[e];
+                    while e < hi && agg[cols[e] as usize] == c {
+                        s += vals[e];
                         e += 1;
                     }
                     let c = c as usize;
@@ -249,9 +266,8 @@ fn az_rows(a: &Csr, agg: &[u32], k: usize) -> Csr {
         })
         .collect();
     let nnz = parts.iter().map(|p| p.1.len()).sum();
-    let mut out = Csr {
-        n: a.n,
-        row_start: Vec::with_capacity(a.n + 1),
+    let mut out = AzRows {
+        row_start: Vec::with_capacity(a.n() + 1),
         col: Vec::with_capacity(nnz),
         val: Vec::with_capacity(nnz),
     };
@@ -270,7 +286,11 @@ fn az_rows(a: &Csr, agg: &[u32], k: usize) -> Csr {
 
 /// E = Z^T A Z (k x k, both triangles, columns sorted), summed over each aggregate's members
 /// (see [`group`]) in index order.
-fn coarse_matrix(az: &Csr, (members_start, members): &(Vec<usize>, Vec<u32>), k: usize) -> Csr {
+fn coarse_matrix(
+    az: &AzRows,
+    (members_start, members): &(Vec<usize>, Vec<u32>),
+    k: usize,
+) -> Result<Csr, crate::ppe::CsrError> {
     let mut acc = vec![0.0; k];
     let mut seen = vec![false; k];
     let mut rows = Vec::with_capacity(k);
@@ -279,7 +299,7 @@ fn coarse_matrix(az: &Csr, (members_start, members): &(Vec<usize>, Vec<u32>), k:
         touched.clear();
         for &i in &members[members_start[c]..members_start[c + 1]] {
             let i = i as usize;
-            for e in az.row_start[i]..az.row_start[i + 1] {
+            for e in az.row(i) {
                 let d = az.col[e] as usize;
                 if !seen[d] {
                     seen[d] = true;
@@ -302,8 +322,8 @@ fn coarse_matrix(az: &Csr, (members_start, members): &(Vec<usize>, Vec<u32>), k:
 /// pseudo-peripheral start (the lowest-degree row, then the lowest-degree row of its last BFS
 /// level), neighbours by degree then index.
 fn rcm(e: &Csr) -> Vec<u32> {
-    let k = e.n;
-    let degree = |i: usize| e.row_start[i + 1] - e.row_start[i];
+    let k = e.n();
+    let degree = |i: usize| e.row(i).len();
     let mut placed = vec![false; k];
     let mut order: Vec<u32> = Vec::with_capacity(k);
     let mut by_degree: Vec<u32> = (0..k as u32).collect();
@@ -320,8 +340,8 @@ fn rcm(e: &Csr) -> Vec<u32> {
             let i = queue[head] as usize;
             head += 1;
             nbrs.clear();
-            for q in e.row_start[i]..e.row_start[i + 1] {
-                let j = e.col[q] as usize;
+            for q in e.row(i) {
+                let j = e.cols()[q] as usize;
                 if level[j] == NONE && !placed[j] {
                     level[j] = level[i] + 1;
                     nbrs.push(j as u32);
@@ -373,12 +393,12 @@ impl Envelope {
     /// L L^T = E renumbered by `perm` (row i of E is row perm[i] of the factor); None if a
     /// pivot is not positive (E not positive definite to rounding).
     fn factor(e: &Csr, perm: &[u32]) -> Option<Envelope> {
-        let k = e.n;
+        let k = e.n();
         let mut first: Vec<usize> = (0..k).collect();
         for i in 0..k {
             let pi = perm[i] as usize;
-            for q in e.row_start[i]..e.row_start[i + 1] {
-                let pj = perm[e.col[q] as usize] as usize;
+            for q in e.row(i) {
+                let pj = perm[e.cols()[q] as usize] as usize;
                 first[pi] = first[pi].min(pj);
             }
         }
@@ -391,10 +411,10 @@ impl Envelope {
         // The lower triangle of E, renumbered.
         for i in 0..k {
             let pi = perm[i] as usize;
-            for q in e.row_start[i]..e.row_start[i + 1] {
-                let pj = perm[e.col[q] as usize] as usize;
+            for q in e.row(i) {
+                let pj = perm[e.cols()[q] as usize] as usize;
                 if pj <= pi {
-                    val[start[pi] + pj - first[pi]] = e.val[q];
+                    val[start[pi] + pj - first[pi]] = e.vals()[q];
                 }
             }
         }

@@ -650,24 +650,25 @@ impl<S: Scheme> Mps<S> {
             })
             .collect();
         let nnz: usize = chunks.iter().map(|c| c.1.len()).sum();
-        let mut a = Csr {
-            n: unknowns.len(),
-            row_start: Vec::with_capacity(unknowns.len() + 1),
-            col: Vec::with_capacity(nnz),
-            val: Vec::with_capacity(nnz),
-        };
+        let (mut row_start, mut col, mut val) = (
+            Vec::with_capacity(unknowns.len() + 1),
+            Vec::with_capacity(nnz),
+            Vec::with_capacity(nnz),
+        );
         let (mut touches, mut ghost) = (Vec::with_capacity(unknowns.len()), Vec::with_capacity(unknowns.len()));
-        a.row_start.push(0);
+        row_start.push(0);
         for (len, cols, vals, t, g) in chunks {
             for l in len {
-                let last = *a.row_start.last().unwrap_or(&0);
-                a.row_start.push(last + l as usize);
+                let last = *row_start.last().unwrap_or(&0);
+                row_start.push(last + l as usize);
             }
-            a.col.extend_from_slice(&cols);
-            a.val.extend_from_slice(&vals);
+            col.extend_from_slice(&cols);
+            val.extend_from_slice(&vals);
             touches.extend_from_slice(&t);
             ghost.extend_from_slice(&g);
         }
+        let mut a = Csr::from_parts(unknowns.len(), row_start, col, val)
+            .map_err(|e| FluidError::Invalid(format!("step {step}: the pressure matrix is malformed: {e}")))?;
         let input = SourceInput {
             kind,
             pos: &xs,
@@ -866,17 +867,17 @@ impl<S: Scheme> Mps<S> {
     /// With no compressibility, every connected region of unknowns must touch the free surface.
     fn check_determined(&self, step: u64, a: &Csr, touches: &[bool], unknowns: &[u32]) -> Result<(), FluidError> {
         let mut reached: Vec<bool> = touches.to_vec();
-        let mut queue: Vec<usize> = (0..a.n).filter(|&u| reached[u]).collect();
+        let mut queue: Vec<usize> = (0..a.n()).filter(|&u| reached[u]).collect();
         while let Some(u) = queue.pop() {
-            for e in a.row_start[u]..a.row_start[u + 1] {
-                let v = a.col[e] as usize;
+            for e in a.row(u) {
+                let v = a.cols()[e] as usize;
                 if !reached[v] {
                     reached[v] = true;
                     queue.push(v);
                 }
             }
         }
-        let missing: Vec<usize> = (0..a.n).filter(|&u| !reached[u]).collect();
+        let missing: Vec<usize> = (0..a.n()).filter(|&u| !reached[u]).collect();
         if let Some(&u) = missing.first() {
             let index = unknowns[u] as usize;
             return Err(FluidError::NoFreeSurface {
@@ -1236,18 +1237,19 @@ impl<S: Scheme> Mps<S> {
 /// so the pin only picks the constant. Returns each unknown's region and the region count.
 fn seal(a: &mut Csr, b: &mut [f64], unknowns: &[u32], id: &[u32]) -> (Vec<u32>, usize) {
     const NONE: u32 = u32::MAX;
-    let mut region = vec![NONE; a.n];
+    let n = a.n();
+    let mut region = vec![NONE; n];
     let mut count = 0usize;
     let mut stack = Vec::new();
-    for s in 0..a.n {
+    for s in 0..n {
         if region[s] != NONE {
             continue;
         }
         region[s] = count as u32;
         stack.push(s);
         while let Some(u) = stack.pop() {
-            for e in a.row_start[u]..a.row_start[u + 1] {
-                let v = a.col[e] as usize;
+            for e in a.row(u) {
+                let v = a.cols()[e] as usize;
                 if region[v] == NONE {
                     region[v] = count as u32;
                     stack.push(v);
@@ -1258,7 +1260,7 @@ fn seal(a: &mut Csr, b: &mut [f64], unknowns: &[u32], id: &[u32]) -> (Vec<u32>, 
     }
     let (mut sum, mut cnt) = (vec![0.0; count], vec![0usize; count]);
     let mut pin = vec![usize::MAX; count];
-    for u in 0..a.n {
+    for u in 0..n {
         let r = region[u] as usize;
         sum[r] += b[u];
         cnt[r] += 1;
@@ -1266,20 +1268,20 @@ fn seal(a: &mut Csr, b: &mut [f64], unknowns: &[u32], id: &[u32]) -> (Vec<u32>, 
             pin[r] = u;
         }
     }
-    let mut pinned = vec![false; a.n];
+    let mut pinned = vec![false; n];
     for &u in &pin {
         pinned[u] = true;
     }
-    for u in 0..a.n {
+    for u in 0..n {
         b[u] = if pinned[u] {
             0.0
         } else {
             b[u] - sum[region[u] as usize] / cnt[region[u] as usize] as f64
         };
-        for e in a.row_start[u]..a.row_start[u + 1] {
-            let v = a.col[e] as usize;
+        for e in a.row(u) {
+            let v = a.cols()[e] as usize;
             if v != u && (pinned[u] || pinned[v]) {
-                a.val[e] = 0.0;
+                a.vals_mut()[e] = 0.0;
             }
         }
     }

@@ -24,19 +24,75 @@ const DOT_CHUNK: usize = 1024;
 /// Rows per parallel task in a matrix-vector product.
 const ROW_CHUNK: usize = 256;
 
-/// A square sparse matrix in compressed sparse rows, columns sorted within each row, both
-/// triangles stored.
+/// A square sparse matrix in compressed sparse rows, both triangles stored: row i's entries
+/// are `row_start[i]..row_start[i + 1]`, their columns strictly increasing and below `n`.
+/// The fields are private, so that every `Csr` has passed the checks of [`Csr::from_parts`]:
+/// the products and factors read `x[col]` unchecked, which is sound because of them.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Csr {
-    pub n: usize,
-    pub row_start: Vec<usize>,
-    pub col: Vec<u32>,
-    pub val: Vec<f64>,
+    n: usize,
+    row_start: Vec<usize>,
+    col: Vec<u32>,
+    val: Vec<f64>,
+}
+
+/// What makes a would-be [`Csr`] malformed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CsrError {
+    #[error("row_start has {got} entries for {n} rows (expected n + 1, starting at 0)")]
+    RowStarts { got: usize, n: usize },
+    #[error("row {row} ends at entry {end}, before it starts ({start})")]
+    RowOrder { row: usize, start: usize, end: usize },
+    #[error("the rows end at entry {end}, and there are {cols} columns and {vals} values")]
+    Lengths { end: usize, cols: usize, vals: usize },
+    #[error("row {row}: column {col} is not below the dimension {n}")]
+    Column { row: usize, col: u32, n: usize },
+    #[error("row {row}: column {col} follows column {prev} (columns must increase)")]
+    Unsorted { row: usize, col: u32, prev: u32 },
 }
 
 impl Csr {
-    /// Build from rows of (column, value), each row's columns distinct; sorts the columns.
-    pub fn from_rows(rows: Vec<Vec<(u32, f64)>>) -> Csr {
+    /// The matrix of `n` rows with these arrays, checked: `row_start` has n + 1 entries from 0,
+    /// non-decreasing, ending at the number of columns and values, and each row's columns
+    /// increase strictly and stay below n.
+    pub fn from_parts(n: usize, row_start: Vec<usize>, col: Vec<u32>, val: Vec<f64>) -> Result<Csr, CsrError> {
+        if row_start.len() != n + 1 || row_start[0] != 0 {
+            return Err(CsrError::RowStarts {
+                got: row_start.len(),
+                n,
+            });
+        }
+        let end = row_start[n];
+        if end != col.len() || end != val.len() {
+            return Err(CsrError::Lengths {
+                end,
+                cols: col.len(),
+                vals: val.len(),
+            });
+        }
+        for row in 0..n {
+            let (start, end) = (row_start[row], row_start[row + 1]);
+            if end < start || end > row_start[n] {
+                return Err(CsrError::RowOrder { row, start, end });
+            }
+            let cols = &col[start..end];
+            if let Some(&c) = cols.iter().find(|&&c| c as usize >= n) {
+                return Err(CsrError::Column { row, col: c, n });
+            }
+            if let Some(w) = cols.windows(2).find(|w| w[1] <= w[0]) {
+                return Err(CsrError::Unsorted {
+                    row,
+                    col: w[1],
+                    prev: w[0],
+                });
+            }
+        }
+        Ok(Csr { n, row_start, col, val })
+    }
+
+    /// Build from rows of (column, value), each row's columns distinct and below the number of
+    /// rows; sorts the columns.
+    pub fn from_rows(rows: Vec<Vec<(u32, f64)>>) -> Result<Csr, CsrError> {
         let n = rows.len();
         let mut row_start = Vec::with_capacity(n + 1);
         row_start.push(0);
@@ -51,11 +107,41 @@ impl Csr {
             }
             row_start.push(col.len());
         }
-        Csr { n, row_start, col, val }
+        Csr::from_parts(n, row_start, col, val)
     }
 
-    /// y = A x.
+    /// The dimension.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// The entries of row i: indices into [`Csr::cols`] and [`Csr::vals`].
+    pub fn row(&self, i: usize) -> std::ops::Range<usize> {
+        self.row_start[i]..self.row_start[i + 1]
+    }
+
+    pub fn cols(&self) -> &[u32] {
+        &self.col
+    }
+
+    pub fn vals(&self) -> &[f64] {
+        &self.val
+    }
+
+    /// The values, to change in place (the pattern, which the invariants are about, stays).
+    pub fn vals_mut(&mut self) -> &mut [f64] {
+        &mut self.val
+    }
+
+    /// y = A x. Panics unless x and y have the matrix's dimension.
     pub fn mul(&self, x: &[f64], y: &mut [f64]) {
+        assert!(
+            x.len() == self.n && y.len() == self.n,
+            "Csr::mul: x has {} and y {} entries for a matrix of dimension {}",
+            x.len(),
+            y.len(),
+            self.n
+        );
         y.par_chunks_mut(ROW_CHUNK).enumerate().for_each(|(c, out)| {
             let lo = c * ROW_CHUNK;
             for (k, yi) in out.iter_mut().enumerate() {
@@ -90,13 +176,16 @@ impl Csr {
     }
 }
 
-/// sum_e val[e] x[col[e]] over one row's entries, in column order.
+/// sum_e val[e] x[col[e]] over one row's entries, in column order. Callers pass a row of a
+/// [`Csr`] or a [`Factor`] and an `x` of at least its dimension.
 #[inline(always)]
 pub(crate) fn row_dot(cols: &[u32], vals: &[f64], x: &[f64]) -> f64 {
     let mut s = 0.0;
     for (&c, &v) in cols.iter().zip(vals) {
         debug_assert!((c as usize) < x.len());
-        // SAFETY: every column index of a Csr / Factor is below its dimension, the length of x.
+        // SAFETY: a Csr's columns are below its dimension (checked by Csr::from_parts), a
+        // Factor's are columns of the Csr it was made from, and every public entry point
+        // (Csr::mul, Factor::apply, pcg) checks that x has that dimension.
         s += v * unsafe { *x.get_unchecked(c as usize) };
     }
     s
@@ -431,6 +520,13 @@ impl Factor {
     /// z = (L L^T)^-1 r. The two parts of a split go in parallel (the same arithmetic either
     /// way: the result does not depend on the thread count).
     pub fn apply(&self, r: &[f64], z: &mut [f64]) {
+        assert!(
+            r.len() == self.n && z.len() == self.n,
+            "Factor::apply: r has {} and z {} entries for a factor of dimension {}",
+            r.len(),
+            z.len(),
+            self.n
+        );
         let [n0, n1] = self.split;
         let s0 = n0 + n1;
         {
@@ -546,7 +642,20 @@ pub const DEFLATE_MIN: usize = 1500;
 /// Solve A x = b by preconditioned conjugate gradients from the initial guess in `x`, the
 /// unknowns in two uncoupled parts and a separator (see [`Factor`]'s `split`; [0, 0] for
 /// none): rows 0..split[0] and split[0]..split[0] + split[1] have no entries between them.
+/// Panics unless b and x have the matrix's dimension and the split's parts fit in it.
 pub fn pcg(a: &Csr, b: &[f64], x: &mut [f64], opts: &SolveOptions, split: [usize; 2]) -> SolveReport {
+    assert!(
+        b.len() == a.n && x.len() == a.n,
+        "pcg: b has {} and x {} entries for a matrix of dimension {}",
+        b.len(),
+        x.len(),
+        a.n
+    );
+    assert!(
+        split[0] + split[1] <= a.n,
+        "pcg: the split {split:?} does not fit in the dimension {}",
+        a.n
+    );
     let (tol, max_iter) = (opts.tolerance, opts.max_iterations);
     let deflate = opts.deflate.unwrap_or(a.n >= DEFLATE_MIN);
     let n = a.n;
@@ -886,6 +995,48 @@ impl Lanes<'_> {
 mod tests {
     use super::*;
 
+    /// A malformed matrix is an error naming what is wrong, never a `Csr`.
+    #[test]
+    fn a_malformed_matrix_is_refused_with_its_fault() {
+        let ok = || (vec![0, 2, 3], vec![0u32, 1, 1], vec![2.0, -1.0, 2.0]);
+        let (rs, c, v) = ok();
+        assert!(Csr::from_parts(2, rs, c, v).is_ok());
+        let (rs, _, v) = ok();
+        let e = Csr::from_parts(2, rs, vec![0, 2, 1], v).unwrap_err();
+        assert_eq!(e, CsrError::Column { row: 0, col: 2, n: 2 });
+        let (rs, _, v) = ok();
+        let e = Csr::from_parts(2, rs, vec![1, 0, 1], v).unwrap_err();
+        assert_eq!(e, CsrError::Unsorted { row: 0, col: 0, prev: 1 });
+        let (_, c, v) = ok();
+        assert!(matches!(Csr::from_parts(2, vec![0, 2], c, v), Err(CsrError::RowStarts { .. })));
+        let (_, c, v) = ok();
+        assert!(matches!(Csr::from_parts(2, vec![0, 9, 3], c, v), Err(CsrError::RowOrder { row: 0, .. })));
+        let (rs, c, _) = ok();
+        assert!(matches!(Csr::from_parts(2, rs, c, vec![1.0]), Err(CsrError::Lengths { .. })));
+        let dup = Csr::from_rows(vec![vec![(0, 1.0), (0, 2.0)], vec![(1, 1.0)]]).unwrap_err();
+        assert!(dup.to_string().contains("columns must increase"), "{dup}");
+    }
+
+    #[test]
+    #[should_panic(expected = "Csr::mul: x has 3 and y 4 entries for a matrix of dimension 4")]
+    fn a_short_vector_to_mul_panics_with_the_lengths() {
+        let a = laplacian(2);
+        a.mul(&[1.0; 3], &mut [0.0; 4]);
+    }
+
+    #[test]
+    #[should_panic(expected = "pcg: b has 4 and x 3 entries for a matrix of dimension 4")]
+    fn a_short_vector_to_pcg_panics_with_the_lengths() {
+        let a = laplacian(2);
+        pcg(&a, &[1.0; 4], &mut [0.0; 3], &SolveOptions::new(1e-9, 10), [0, 0]);
+    }
+
+    #[test]
+    #[should_panic(expected = "Factor::apply: r has 4 and z 2 entries for a factor of dimension 4")]
+    fn a_short_vector_to_a_factor_panics_with_the_lengths() {
+        Factor::new(&laplacian(2)).apply(&[1.0; 4], &mut [0.0; 2]);
+    }
+
     /// The 5-point Laplacian on an m x m grid with Dirichlet boundary, plus a shift.
     fn laplacian(m: usize) -> Csr {
         let idx = |i: usize, j: usize| (i * m + j) as u32;
@@ -908,7 +1059,7 @@ mod tests {
                 rows.push(r);
             }
         }
-        Csr::from_rows(rows)
+        Csr::from_rows(rows).unwrap()
     }
 
     #[test]
@@ -966,7 +1117,7 @@ mod tests {
                 rows[num(i, j) as usize] = r;
             }
         }
-        let a = Csr::from_rows(rows);
+        let a = Csr::from_rows(rows).unwrap();
         let exact: Vec<f64> = (0..a.n).map(|k| ((k * 7919) % 101) as f64 / 101.0).collect();
         let mut b = vec![0.0; a.n];
         a.mul(&exact, &mut b);
@@ -1025,7 +1176,7 @@ mod tests {
                 rows.push(row);
             }
         }
-        Csr::from_rows(rows)
+        Csr::from_rows(rows).unwrap()
     }
 
     fn rhs(a: &Csr) -> Vec<f64> {

@@ -48,8 +48,14 @@ fn main() {
                 rows.push(row);
             }
         }
-        let a = Csr::from_rows(rows);
-        let (n, nnz) = (a.n, a.col.len());
+        let a = match Csr::from_rows(rows) {
+            Ok(a) => a,
+            Err(e) => {
+                eprintln!("the block's matrix: {e}");
+                std::process::exit(1);
+            }
+        };
+        let (n, nnz) = (a.n(), a.cols().len());
         let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
         let mut y = vec![0.0; n];
         let reps = 2000;

@@ -167,7 +167,7 @@ pub fn coupling(t_end: f64, tolerance: f64) -> Result<Outcome, String> {
             &["coupling.scheme=implicit", "coupling.acceleration=iqn-ils"],
         ),
     ];
-    let dir = crate::scratch::TempDir::create(&format!("bench-{}", std::process::id()))?;
+    let dir = crate::scratch::TempDir::create("bench-coupling")?;
     let mut outcome = Outcome::default();
     println!(
         "coupled runs to t = {t_end}, implicit tolerance {tolerance:e}, relaxation from each scene"
@@ -239,7 +239,7 @@ pub fn pump(
     }
     let force = base.membrane.force.clone();
     let mut plans = Vec::new();
-    let dir = crate::scratch::TempDir::create(&format!("bench-pump-{}", std::process::id()))?;
+    let dir = crate::scratch::TempDir::create("bench-pump")?;
     for scheme in schemes {
         for &spacing in spacings {
             for &a in amplitudes {

@@ -42,13 +42,19 @@ fn run_id() -> String {
     format!("{}-{:x}", std::process::id(), nanos & 0xffff_ffff_ffff)
 }
 
+/// The run's folder is named after the part of the run id after the pid (the folder's own
+/// name starts with the pid).
+fn run_dir_name(run: &str) -> &str {
+    run.split_once('-').map_or(run, |(_, rest)| rest)
+}
+
 /// The run's folder, holding the scene file the nodes read: the scene as resolved, with
 /// every override and default.
 struct RunDir(TempDir);
 
 impl RunDir {
     fn create(run: &str, scene: &Scene) -> Result<Self, String> {
-        let me = Self(TempDir::create(run)?);
+        let me = Self(TempDir::create(run_dir_name(run))?);
         std::fs::write(me.scene(), scene.to_toml()).map_err(|e| format!("{}: {e}", me.scene().display()))?;
         Ok(me)
     }
@@ -73,6 +79,7 @@ impl std::fmt::Display for RunError {
 pub fn execute(plan: &RunPlan) -> Result<Summary, RunError> {
     let before_log = |message: String| RunError { message, log: None };
     let run = run_id();
+    crate::scratch::reclaim_stale();
     let dir = RunDir::create(&run, &plan.scene).map_err(before_log)?;
     let node = create_node(&run, "orchestrator").map_err(|e| before_log(e.to_string()))?;
     // Shared memory left by runs that were killed is reclaimed here.
