@@ -8,7 +8,7 @@ use crate::solver::{FluidError, FluidSolver};
 pub const G: f64 = 9.81;
 
 /// Martin & Moyce (1952), (T, Z): surge front Z = x/a against T = t sqrt(2 g / a).
-const MARTIN_MOYCE_CSV: &str = include_str!("../tests/data/martin_moyce_1952_surge_front.csv");
+const MARTIN_MOYCE_CSV: &str = include_str!("../data/martin_moyce_1952_surge_front.csv");
 
 /// Indices of the fluid particles.
 pub fn fluid_indices(p: &Particles) -> Vec<usize> {
@@ -41,7 +41,7 @@ pub fn surge_front(p: &Particles, l0: f64) -> f64 {
     f64::NEG_INFINITY
 }
 
-/// (T, Z) of Martin & Moyce (1952), from tests/data/martin_moyce_1952_surge_front.csv.
+/// (T, Z) of Martin & Moyce (1952), from fluid-node/data/martin_moyce_1952_surge_front.csv.
 pub fn martin_moyce() -> Vec<(f64, f64)> {
     MARTIN_MOYCE_CSV
         .lines()

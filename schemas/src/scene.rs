@@ -224,11 +224,11 @@ pub struct CouplingSection {
     pub relaxation: f64,
     /// `iqn-ils`: past steps whose columns are reused. Default 8.
     pub reuse: usize,
-    /// The run is stopped as unstable when the loads change by more than their own size in a
-    /// step while the coupled energy (membrane energy plus the fluid's kinetic energy) grows
-    /// 10-fold in that step, or 2-fold in each of this many steps in a row: faster than any
-    /// motion the step resolves (the explicit scheme's added-mass instability). Default 5; 0
-    /// disables the watch.
+    /// The run is stopped as unstable when, in consecutive steps, the loads change by more
+    /// than their own size while the coupled energy (membrane energy plus the fluid's kinetic
+    /// energy) grows more than 2-fold: for this many steps, or for two steps of which the
+    /// second grew 10-fold. That is faster than any motion the step resolves (the explicit
+    /// scheme's added-mass instability). Default 5; 0 disables the watch.
     pub divergence_steps: u32,
 }
 
