@@ -274,18 +274,16 @@ fn two_runs_at_once_do_not_collide() {
     assert_eq!(sa.last().unwrap().eta, sb.last().unwrap().eta);
 }
 
+/// `string` for longer than any test waits, logged to `out`: a run to be killed.
+fn endless_string(out: &Path) -> [&str; 7] {
+    let out = out.to_str().unwrap();
+    ["run", "string", "--quiet", "--set", "time.t_end=100000", "--out", out]
+}
+
 #[test]
 fn a_killed_membrane_node_is_named_and_the_log_stays_readable() {
     let out = out_file("killed");
-    let (status, took, stderr, node) = kill_first_node(&[
-        "run",
-        "string",
-        "--quiet",
-        "--set",
-        "time.t_end=100000",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let (status, took, stderr, node) = kill_first_node(&endless_string(&out));
     assert!(!status.success(), "cosim must fail when its node dies");
     assert!(took < Duration::from_secs(2), "cosim took {took:?} to notice");
     assert!(
@@ -361,18 +359,7 @@ fn an_outside_node_command_is_what_runs() {
 #[test]
 fn a_killed_orchestrator_leaves_a_readable_log_and_no_orphan_node() {
     let out = out_file("orchestrator-killed");
-    let mut run = cosim()
-        .args([
-            "run",
-            "string",
-            "--quiet",
-            "--set",
-            "time.t_end=100000",
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .spawn()
-        .unwrap();
+    let mut run = cosim().args(endless_string(&out)).spawn().unwrap();
     let node = first_child(run.id());
     std::thread::sleep(Duration::from_millis(800));
     run.kill().unwrap();

@@ -135,13 +135,7 @@ impl Csr {
 
     /// y = A x. Panics unless x and y have the matrix's dimension.
     pub fn mul(&self, x: &[f64], y: &mut [f64]) {
-        assert!(
-            x.len() == self.n && y.len() == self.n,
-            "Csr::mul: x has {} and y {} entries for a matrix of dimension {}",
-            x.len(),
-            y.len(),
-            self.n
-        );
+        check_dims("Csr::mul", ("x", x.len()), ("y", y.len()), "matrix", self.n);
         y.par_chunks_mut(ROW_CHUNK).enumerate().for_each(|(c, out)| {
             let lo = c * ROW_CHUNK;
             for (k, yi) in out.iter_mut().enumerate() {
@@ -174,6 +168,16 @@ impl Csr {
             0.0
         }
     }
+}
+
+/// Panic with the lengths unless both vectors have the dimension `n` of the matrix or factor
+/// they go with: the unchecked reads of the products and sweeps rely on it.
+#[track_caller]
+fn check_dims(at: &str, (x, nx): (&str, usize), (y, ny): (&str, usize), what: &str, n: usize) {
+    assert!(
+        nx == n && ny == n,
+        "{at}: {x} has {nx} and {y} {ny} entries for a {what} of dimension {n}"
+    );
 }
 
 /// sum_e val[e] x[col[e]] over one row's entries, in column order. Callers pass a row of a
@@ -520,13 +524,7 @@ impl Factor {
     /// z = (L L^T)^-1 r. The two parts of a split go in parallel (the same arithmetic either
     /// way: the result does not depend on the thread count).
     pub fn apply(&self, r: &[f64], z: &mut [f64]) {
-        assert!(
-            r.len() == self.n && z.len() == self.n,
-            "Factor::apply: r has {} and z {} entries for a factor of dimension {}",
-            r.len(),
-            z.len(),
-            self.n
-        );
+        check_dims("Factor::apply", ("r", r.len()), ("z", z.len()), "factor", self.n);
         let [n0, n1] = self.split;
         let s0 = n0 + n1;
         {
@@ -644,13 +642,7 @@ pub const DEFLATE_MIN: usize = 1500;
 /// none): rows 0..split[0] and split[0]..split[0] + split[1] have no entries between them.
 /// Panics unless b and x have the matrix's dimension and the split's parts fit in it.
 pub fn pcg(a: &Csr, b: &[f64], x: &mut [f64], opts: &SolveOptions, split: [usize; 2]) -> SolveReport {
-    assert!(
-        b.len() == a.n && x.len() == a.n,
-        "pcg: b has {} and x {} entries for a matrix of dimension {}",
-        b.len(),
-        x.len(),
-        a.n
-    );
+    check_dims("pcg", ("b", b.len()), ("x", x.len()), "matrix", a.n);
     assert!(
         split[0] + split[1] <= a.n,
         "pcg: the split {split:?} does not fit in the dimension {}",
