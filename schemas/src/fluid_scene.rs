@@ -29,7 +29,7 @@
 //! defaults: the number density reaches 3.1 spacings).
 
 use crate::speed::SpeedModel;
-use crate::scene::SceneError;
+use crate::scene::{Check, SceneError};
 use serde::{Deserialize, Serialize};
 
 /// The solver names a scene may give (`none` runs no fluid).
@@ -509,19 +509,13 @@ impl FluidSection {
     /// Check a fixed time step against the limits at the largest speed `speed`, estimated by
     /// `model` (named in the message).
     pub fn check_step(&self, file: &str, dt: f64, speed: f64, model: SpeedModel) -> Result<(), SceneError> {
+        let check = Check::new(file);
         if !self.enabled() || self.adaptive_dt {
             return Ok(());
         }
         let lim = self.step_limits(speed);
-        let bad = |problem: String| {
-            Err(SceneError {
-                file: file.into(),
-                key: "time.dt".into(),
-                problem,
-            })
-        };
         if dt > lim.courant_dt {
-            return bad(format!(
+            return check.fail("time.dt", format!(
                 "the fixed step {dt} breaks the fluid's Courant limit: dt * u / spacing = {:.3} > fluid.courant = {} \
                  with u = {:.4} estimated as {}; the largest fixed dt that passes is {:.3e}, or set \
                  fluid.adaptive_dt = true (sub-steps under the limit, sized by the speeds as they come)",
@@ -533,7 +527,7 @@ impl FluidSection {
             ));
         }
         if dt > lim.viscous_dt {
-            return bad(format!(
+            return check.fail("time.dt", format!(
                 "the fixed step {dt} breaks the fluid's viscous limit dt <= {VISCOUS_NUMBER} rho spacing^2 / mu; \
                  the largest fixed dt that passes is {:.3e}, or set fluid.adaptive_dt = true",
                 largest_passing(lim.viscous_dt)
@@ -545,17 +539,12 @@ impl FluidSection {
     /// Check the values the types cannot. Solver names are checked here too (the fluid
     /// solvers are a fixed set, [`FLUID_SOLVERS`]).
     pub fn validate(&self, file: &str) -> Result<(), SceneError> {
+        let check = Check::new(file);
         if !self.enabled() {
             return Ok(());
         }
-        let bad = |key: &str, problem: String| SceneError {
-            file: file.into(),
-            key: key.into(),
-            problem,
-        };
-        let err = |key: &str, problem: String| Err(bad(key, problem));
         if !FLUID_SOLVERS.contains(&self.solver.as_str()) {
-            return err(
+            return check.fail(
                 "fluid.solver",
                 format!(
                     "unknown fluid solver `{}`; expected none, {}",
@@ -564,26 +553,12 @@ impl FluidSection {
                 ),
             );
         }
-        let positive = |key: &str, v: f64| -> Result<(), SceneError> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                err(key, format!("must be a positive number, got {v}"))
-            }
-        };
-        let non_negative = |key: &str, v: f64| -> Result<(), SceneError> {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                err(key, format!("must be zero or positive, got {v}"))
-            }
-        };
         let l0 = self.spacing;
-        positive("fluid.spacing", l0)?;
-        positive("fluid.rho", self.rho)?;
-        non_negative("fluid.mu", self.mu)?;
+        check.positive("fluid.spacing", l0)?;
+        check.positive("fluid.rho", self.rho)?;
+        check.non_negative("fluid.mu", self.mu)?;
         if !self.gravity.iter().all(|g| g.is_finite()) {
-            return err("fluid.gravity", format!("must be finite, got {:?}", self.gravity));
+            return check.fail("fluid.gravity", format!("must be finite, got {:?}", self.gravity));
         }
         for (key, r) in [
             ("fluid.r_e", self.r_e),
@@ -591,80 +566,80 @@ impl FluidSection {
             ("fluid.r_e_density", self.r_e_density),
         ] {
             if !(r.is_finite() && r > 1.0) {
-                return err(
+                return check.fail(
                     key,
                     format!("is in spacings and must be more than one spacing (a particle needs neighbours), got {r}; 2.1 to 4 is usual"),
                 );
             }
             if r > 10.0 {
-                return err(
+                return check.fail(
                     key,
                     format!("is in spacings; {r} is more than 10 spacings (2.1 to 4 is usual)"),
                 );
             }
         }
         if !(self.beta > 0.0 && self.beta < 1.0) {
-            return err(
+            return check.fail(
                 "fluid.beta",
                 format!("must lie strictly between 0 and 1, got {}", self.beta),
             );
         }
         if !(self.tolerance > 0.0 && self.tolerance < 1.0) {
-            return err(
+            return check.fail(
                 "fluid.tolerance",
                 format!("must lie strictly between 0 and 1, got {}", self.tolerance),
             );
         }
         if self.max_iterations == 0 {
-            return err("fluid.max_iterations", "must be at least 1".into());
+            return check.fail("fluid.max_iterations", "must be at least 1".into());
         }
         if !(self.courant > 0.0 && self.courant <= 1.0) {
-            return err("fluid.courant", format!("must lie in (0, 1], got {}", self.courant));
+            return check.fail("fluid.courant", format!("must lie in (0, 1], got {}", self.courant));
         }
-        non_negative("fluid.compressibility", self.compressibility)?;
+        check.non_negative("fluid.compressibility", self.compressibility)?;
         if let Some(r) = self.membrane_rise {
             if !(r.is_finite() && (0.0..=1000.0).contains(&r)) {
-                return err(
+                return check.fail(
                     "fluid.membrane_rise",
                     format!("is in spacings and must lie in [0, 1000], got {r}"),
                 );
             }
         }
         if !(self.relaxation > 0.0 && self.relaxation <= 1.0) {
-            return err(
+            return check.fail(
                 "fluid.relaxation",
                 format!("must lie in (0, 1], got {}", self.relaxation),
             );
         }
         if !(self.density_weight >= 0.0 && self.density_weight <= 1.0) {
-            return err(
+            return check.fail(
                 "fluid.density_weight",
                 format!("must lie in [0, 1], got {}", self.density_weight),
             );
         }
         let c = &self.collision;
         if !(c.distance > 0.0 && c.distance < 1.0) {
-            return err(
+            return check.fail(
                 "fluid.collision.distance",
                 format!("is in spacings and must lie in (0, 1), got {}", c.distance),
             );
         }
         if !(0.0..=1.0).contains(&c.restitution) {
-            return err(
+            return check.fail(
                 "fluid.collision.restitution",
                 format!("must lie in [0, 1], got {}", c.restitution),
             );
         }
         if let Some([x0, x1]) = self.periodic_x {
             if !(x0.is_finite() && x1.is_finite() && x1 > x0) {
-                return err(
+                return check.fail(
                     "fluid.periodic_x",
                     format!("must be [x0, x1] with x0 < x1, got [{x0}, {x1}]"),
                 );
             }
             let cells = (x1 - x0) / l0;
             if (cells - cells.round()).abs() > 1e-6 * cells.max(1.0) {
-                return err(
+                return check.fail(
                     "fluid.periodic_x",
                     format!(
                         "the period {} must be a whole number of spacings ({l0}); it is {cells:.4} spacings",
@@ -674,7 +649,7 @@ impl FluidSection {
             }
             let need = 3.0 * self.search_radius();
             if cells < need - 1e-9 {
-                return err(
+                return check.fail(
                     "fluid.periodic_x",
                     format!(
                         "the period is {cells:.1} spacings; it must be at least {need} (three particle search radii)"
@@ -685,7 +660,7 @@ impl FluidSection {
 
         // Blocks.
         if self.blocks.is_empty() {
-            return err(
+            return check.fail(
                 "fluid.blocks",
                 "a fluid needs at least one block (`[[fluid.blocks]]` with x = [x0, x1], y = [y0, y1])".into(),
             );
@@ -695,7 +670,7 @@ impl FluidSection {
             let key = format!("fluid.blocks[{i}]");
             let finite = b.x.iter().chain(&b.y).chain(&b.velocity).all(|v| v.is_finite());
             if !finite || b.x[1] <= b.x[0] || b.y[1] <= b.y[0] {
-                return err(
+                return check.fail(
                     &key,
                     format!(
                         "must have x = [x0, x1], y = [y0, y1] with x0 < x1, y0 < y1, got x = {:?}, y = {:?}",
@@ -705,7 +680,7 @@ impl FluidSection {
             }
             let (w, h) = (b.x[1] - b.x[0], b.y[1] - b.y[0]);
             if l0 > w.min(h) * (1.0 + 1e-9) {
-                return err(
+                return check.fail(
                     "fluid.spacing",
                     format!("{l0} is larger than {key}, which is {w} x {h}: a block must be at least one spacing wide and high"),
                 );
@@ -715,7 +690,7 @@ impl FluidSection {
                 let ox = b.x[1].min(o.x[1]) - b.x[0].max(o.x[0]);
                 let oy = b.y[1].min(o.y[1]) - b.y[0].max(o.y[0]);
                 if ox > 1e-9 * l0 && oy > 1e-9 * l0 {
-                    return err(
+                    return check.fail(
                         &key,
                         format!("overlaps fluid.blocks[{k}] (by {ox:.4} x {oy:.4}); fluid blocks must not overlap"),
                     );
@@ -728,14 +703,14 @@ impl FluidSection {
             let key = format!("fluid.walls[{i}]");
             match (&w.tank, &w.polyline) {
                 (Some(_), Some(_)) | (None, None) => {
-                    return err(
+                    return check.fail(
                         &key,
                         "needs exactly one of `box = [x0, x1, y0, y1]` and `polyline = [[x, y], ...]`".into(),
                     );
                 }
                 (Some(t), None) => {
                     if !t.iter().all(|v| v.is_finite()) || t[1] <= t[0] || t[3] <= t[2] {
-                        return err(
+                        return check.fail(
                             &format!("{key}.box"),
                             format!("must be [x0, x1, y0, y1] with x0 < x1 and y0 < y1, got {t:?}"),
                         );
@@ -744,18 +719,18 @@ impl FluidSection {
                 }
                 (None, Some(p)) => {
                     if p.len() < 2 {
-                        return err(
+                        return check.fail(
                             &format!("{key}.polyline"),
                             format!("needs at least two points, got {}", p.len()),
                         );
                     }
                     if !p.iter().flatten().all(|v| v.is_finite()) {
-                        return err(&format!("{key}.polyline"), "has a coordinate that is not finite".into());
+                        return check.fail(&format!("{key}.polyline"), "has a coordinate that is not finite".into());
                     }
                     for (s, seg) in p.windows(2).enumerate() {
                         let len = (seg[1][0] - seg[0][0]).hypot(seg[1][1] - seg[0][1]);
                         if len < 1e-9 * l0 {
-                            return err(&format!("{key}.polyline"), format!("points {s} and {} coincide", s + 1));
+                            return check.fail(&format!("{key}.polyline"), format!("points {s} and {} coincide", s + 1));
                         }
                         estimate += (len / l0 + 2.0) * (self.boundary_layers() as f64 + 2.0);
                     }
@@ -763,7 +738,7 @@ impl FluidSection {
             }
         }
         if estimate > MAX_PARTICLES as f64 {
-            return err(
+            return check.fail(
                 "fluid.spacing",
                 format!("the scene would need about {estimate:.0} particles, more than this build allows ({MAX_PARTICLES}); use a larger spacing"),
             );
@@ -786,7 +761,7 @@ impl FluidSection {
         ] {
             if let Some(x) = x {
                 if !(x.is_finite() && x >= reach_lo && x <= reach_hi) {
-                    return err(
+                    return check.fail(
                         key,
                         format!("must lie where the fluid can be, x in [{reach_lo}, {reach_hi}] (the blocks, walls or periodic range), got {x}"),
                     );
@@ -801,7 +776,7 @@ impl FluidSection {
             for p in self.block_points(b) {
                 if let Some([x0, x1]) = self.periodic_x {
                     if p[0] < x0 || p[0] >= x1 {
-                        return err(
+                        return check.fail(
                             &key,
                             format!(
                                 "has fluid at x = {:.6}, outside the periodic range fluid.periodic_x = [{x0}, {x1})",
@@ -820,7 +795,7 @@ impl FluidSection {
                 }
                 if let Some((k, d)) = nearest {
                     if d.solid {
-                        return err(
+                        return check.fail(
                             &key,
                             format!(
                                 "has fluid at ({:.6}, {:.6}), outside fluid.walls[{k}] (on its solid side)",
@@ -829,7 +804,7 @@ impl FluidSection {
                         );
                     }
                     if d.distance < 0.5 * l0 * (1.0 - 1e-6) {
-                        return err(
+                        return check.fail(
                             &key,
                             format!(
                                 "has fluid at ({:.6}, {:.6}), {:.3} spacings from fluid.walls[{k}]; fluid must start at least half a spacing from a wall",

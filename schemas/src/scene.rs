@@ -314,27 +314,63 @@ impl fmt::Display for SceneError {
 
 impl std::error::Error for SceneError {}
 
+/// The checks every section's validation makes, each failure a [`SceneError`] naming the
+/// file and the key.
+pub struct Check<'a> {
+    file: &'a str,
+}
+
+impl<'a> Check<'a> {
+    pub fn new(file: &'a str) -> Self {
+        Self { file }
+    }
+
+    pub fn error(&self, key: &str, problem: String) -> SceneError {
+        SceneError {
+            file: self.file.into(),
+            key: key.into(),
+            problem,
+        }
+    }
+
+    pub fn fail<T>(&self, key: &str, problem: String) -> Result<T, SceneError> {
+        Err(self.error(key, problem))
+    }
+
+    /// `v` is a finite number above 0.
+    pub fn positive(&self, key: &str, v: f64) -> Result<(), SceneError> {
+        match v.is_finite() && v > 0.0 {
+            true => Ok(()),
+            false => self.fail(key, format!("must be a positive number, got {v}")),
+        }
+    }
+
+    /// `v` is a finite number, 0 or above.
+    pub fn non_negative(&self, key: &str, v: f64) -> Result<(), SceneError> {
+        match v.is_finite() && v >= 0.0 {
+            true => Ok(()),
+            false => self.fail(key, format!("must be zero or positive, got {v}")),
+        }
+    }
+}
+
 impl Scene {
     /// Parse a scene from TOML text, apply `key=value` overrides, and validate it.
     /// `file` only names the source in errors.
     pub fn load(file: &str, text: &str, overrides: &[String]) -> Result<Scene, SceneError> {
-        let err = |key: &str, problem: String| SceneError {
-            file: file.into(),
-            key: key.into(),
-            problem,
-        };
+        let check = Check::new(file);
         let mut table: toml::Table = text
             .parse()
-            .map_err(|e: toml::de::Error| err("", one_line(&e.to_string())))?;
+            .map_err(|e: toml::de::Error| check.error("", one_line(&e.to_string())))?;
         for o in overrides {
             let (key, value) = o
                 .split_once('=')
-                .ok_or_else(|| err(o, "an override must look like `section.key=value`".into()))?;
-            set_dotted(&mut table, key.trim(), parse_value(value.trim())).map_err(|p| err(key.trim(), p))?;
+                .ok_or_else(|| check.error(o, "an override must look like `section.key=value`".into()))?;
+            set_dotted(&mut table, key.trim(), parse_value(value.trim())).map_err(|p| check.error(key.trim(), p))?;
         }
         let scene: Scene = Scene::deserialize(toml::Value::Table(table.clone())).map_err(|e| {
             let msg = one_line(&e.to_string());
-            err(&key_of_serde_error(&msg, &table), msg)
+            check.error(&key_of_serde_error(&msg, &table), msg)
         })?;
         scene.validate(file)?;
         Ok(scene)
@@ -368,49 +404,37 @@ impl Scene {
     /// Check values the types cannot: signs, ranges, formulas. Solver names are checked by the
     /// orchestrator, which knows the built-in solvers.
     pub fn validate(&self, file: &str) -> Result<(), SceneError> {
-        let bad = |key: &str, problem: String| SceneError {
-            file: file.into(),
-            key: key.into(),
-            problem,
-        };
-        let err = |key: &str, problem: String| Err(bad(key, problem));
-        let positive = |key: &str, v: f64| -> Result<(), SceneError> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                err(key, format!("must be a positive number, got {v}"))
-            }
-        };
-        positive("time.dt", self.time.dt)?;
-        positive("time.t_end", self.time.t_end)?;
+        let check = Check::new(file);
+        check.positive("time.dt", self.time.dt)?;
+        check.positive("time.t_end", self.time.t_end)?;
         if self.time.t_end < self.time.dt {
-            return err(
+            return check.fail(
                 "time.t_end",
                 format!("must be at least time.dt = {}, got {}", self.time.dt, self.time.t_end),
             );
         }
         if self.output.every == 0 {
-            return err("output.every", "must be at least 1".into());
+            return check.fail("output.every", "must be at least 1".into());
         }
         if self.output.particles_every == Some(0) {
-            return err("output.particles_every", "must be at least 1".into());
+            return check.fail("output.particles_every", "must be at least 1".into());
         }
         if let Some(period) = self.output.period {
             if !(period.is_finite() && period > 0.0) {
-                return err("output.period", format!("must be a positive number, got {period}"));
+                return check.fail("output.period", format!("must be a positive number, got {period}"));
             }
         }
-        positive("run.timeout", self.run.timeout)?;
+        check.positive("run.timeout", self.run.timeout)?;
         if self.has_membrane() {
             let m = &self.membrane;
-            positive("membrane.length", m.length)?;
-            positive("membrane.sigma", m.sigma)?;
-            positive("membrane.gamma", m.gamma)?;
+            check.positive("membrane.length", m.length)?;
+            check.positive("membrane.sigma", m.sigma)?;
+            check.positive("membrane.gamma", m.gamma)?;
             if m.elements < 2 {
-                return err("membrane.elements", format!("must be at least 2, got {}", m.elements));
+                return check.fail("membrane.elements", format!("must be at least 2, got {}", m.elements));
             }
             if m.elements > MAX_ELEMENTS {
-                return err(
+                return check.fail(
                     "membrane.elements",
                     format!(
                         "{} elements is more than this build allows ({MAX_ELEMENTS})",
@@ -418,9 +442,9 @@ impl Scene {
                     ),
                 );
             }
-            positive("membrane.tolerance", m.tolerance)?;
+            check.positive("membrane.tolerance", m.tolerance)?;
             if m.max_iterations == 0 {
-                return err("membrane.max_iterations", "must be at least 1".into());
+                return check.fail("membrane.max_iterations", "must be at least 1".into());
             }
             let nodes = self.membrane_x();
             for (key, src) in [
@@ -428,29 +452,29 @@ impl Scene {
                 ("membrane.eta_t0", &m.eta_t0),
                 ("membrane.force", &m.force),
             ] {
-                let f = Formula::compile(src, MEMBRANE_FORMULA_VARS).map_err(|p| bad(key, p))?;
+                let f = Formula::compile(src, MEMBRANE_FORMULA_VARS).map_err(|p| check.error(key, p))?;
                 // Time-dependent formulas are sampled at t = 0 and t = t_end here; the node
                 // checks every value it evaluates.
                 for t in [0.0, self.time.t_end] {
                     for &x in &nodes {
-                        f.eval(&membrane_args(x, t, m.length)).map_err(|p| bad(key, p))?;
+                        f.eval(&membrane_args(x, t, m.length)).map_err(|p| check.error(key, p))?;
                     }
                 }
             }
-            let eta0 = Formula::compile(&m.eta0, MEMBRANE_FORMULA_VARS).map_err(|p| bad("membrane.eta0", p))?;
+            let eta0 = Formula::compile(&m.eta0, MEMBRANE_FORMULA_VARS).map_err(|p| check.error("membrane.eta0", p))?;
             let (mut volume, mut peak) = (0.0f64, 0.0f64);
             let h = m.length / m.elements as f64;
             for i in 0..=m.elements {
                 let wgt = if i == 0 || i == m.elements { 0.5 * h } else { h };
                 let eta = eta0
                     .eval(&membrane_args(i as f64 * h, 0.0, m.length))
-                    .map_err(|p| bad("membrane.eta0", p))?;
+                    .map_err(|p| check.error("membrane.eta0", p))?;
                 volume += wgt * eta;
                 peak = peak.max(eta.abs());
             }
             // Round-off of a zero-mean shape must not pass for a positive volume.
             if volume <= 1e-12 * m.length * peak {
-                return err(
+                return check.fail(
                     "membrane.eta0",
                     format!("the enclosed volume is {volume}, it must be positive (eta is a height above the floor)"),
                 );
@@ -461,17 +485,17 @@ impl Scene {
         }
         if self.hydrostatic() {
             if !self.has_membrane() {
-                return err(
+                return check.fail(
                     "fluid.solver",
                     "`hydrostatic` is the pressure under a membrane, and the scene has none".into(),
                 );
             }
-            positive("fluid.rho", self.fluid.rho)?;
+            check.positive("fluid.rho", self.fluid.rho)?;
             if !self.fluid.gravity.iter().all(|g| g.is_finite()) {
-                return err("fluid.gravity", format!("must be finite, got {:?}", self.fluid.gravity));
+                return check.fail("fluid.gravity", format!("must be finite, got {:?}", self.fluid.gravity));
             }
             if !self.fluid.valves.is_empty() {
-                return err(
+                return check.fail(
                     "fluid.valves",
                     "valves are rigid bodies in a particle fluid; `hydrostatic` has no particles".into(),
                 );
@@ -484,18 +508,18 @@ impl Scene {
         if self.coupled() {
             self.validate_coupling(file)?;
         } else if self.has_fluid() && !self.fluid.valves.is_empty() {
-            return err(
+            return check.fail(
                 "fluid.valves",
                 "valves hang from the membrane, and the scene has none".into(),
             );
         } else if self.has_fluid() && self.fluid.membrane_rise.is_some() {
-            return err(
+            return check.fail(
                 "fluid.membrane_rise",
                 "sizes the membrane's particle columns, and the scene has no membrane".into(),
             );
         } else if let Some(i) = self.fluid.blocks.iter().position(|b| b.under_membrane) {
             if self.has_fluid() {
-                return err(
+                return check.fail(
                     &format!("fluid.blocks[{i}].under_membrane"),
                     "fills the region under the membrane's eta0, and the scene has no membrane \
                      (membrane.solver = \"none\")"
@@ -504,7 +528,7 @@ impl Scene {
             }
         }
         if !self.has_membrane() && !self.has_fluid() {
-            return err(
+            return check.fail(
                 "membrane.solver",
                 "the scene has neither a membrane nor a fluid: nothing to run".into(),
             );
@@ -514,36 +538,32 @@ impl Scene {
 
     /// A droplet's surface: fixed dry ends, eta0 >= 0, angles in (0, 90] degrees.
     fn validate_surface(&self, file: &str) -> Result<(), SceneError> {
-        let bad = |key: &str, problem: String| SceneError {
-            file: file.into(),
-            key: key.into(),
-            problem,
-        };
+        let check = Check::new(file);
         let (m, sf) = (&self.membrane, &self.membrane.surface);
         if m.boundary != BoundaryKind::Fixed {
-            return Err(bad(
+            return Err(check.error(
                 "membrane.boundary",
                 "`dmf-surface` needs \"fixed\": the drop's domain ends on dry floor".into(),
             ));
         }
         for (key, v) in [("membrane.surface.beta", sf.beta), ("membrane.surface.alpha", sf.alpha)] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(bad(key, format!("must be a non-negative number, got {v}")));
+                return Err(check.error(key, format!("must be a non-negative number, got {v}")));
             }
         }
         if let Some(e) = sf.eps {
             if !(e.is_finite() && e > 0.0) {
-                return Err(bad(
+                return Err(check.error(
                     "membrane.surface.eps",
                     format!("must be a positive number, got {e}"),
                 ));
             }
         }
         if sf.max_iterations == 0 {
-            return Err(bad("membrane.surface.max_iterations", "must be at least 1".into()));
+            return Err(check.error("membrane.surface.max_iterations", "must be at least 1".into()));
         }
         if !(sf.tolerance.is_finite() && sf.tolerance > 0.0) {
-            return Err(bad(
+            return Err(check.error(
                 "membrane.surface.tolerance",
                 format!("must be a positive number, got {}", sf.tolerance),
             ));
@@ -553,11 +573,11 @@ impl Scene {
             ("membrane.surface.contact_angle", sf.contact_angle.as_str()),
             ("membrane.surface.contact_angle_wetted", sf.contact_angle_wetted()),
         ] {
-            let f = Formula::compile(src, ANGLE_FORMULA_VARS).map_err(|p| bad(key, p))?;
+            let f = Formula::compile(src, ANGLE_FORMULA_VARS).map_err(|p| check.error(key, p))?;
             for &x in &nodes {
-                let theta = f.eval(&angle_args(x, m.length)).map_err(|p| bad(key, p))?;
+                let theta = f.eval(&angle_args(x, m.length)).map_err(|p| check.error(key, p))?;
                 if !(theta > 0.0 && theta <= 90.0) {
-                    return Err(bad(
+                    return Err(check.error(
                         key,
                         format!(
                             "is {theta} degrees at x = {x}; a drop whose surface is a graph over the floor has an angle \
@@ -567,14 +587,14 @@ impl Scene {
                 }
             }
         }
-        let eta0 = Formula::compile(&m.eta0, MEMBRANE_FORMULA_VARS).map_err(|p| bad("membrane.eta0", p))?;
+        let eta0 = Formula::compile(&m.eta0, MEMBRANE_FORMULA_VARS).map_err(|p| check.error("membrane.eta0", p))?;
         for (i, &x) in nodes.iter().enumerate() {
             let e = eta0
                 .eval(&membrane_args(x, 0.0, m.length))
-                .map_err(|p| bad("membrane.eta0", p))?;
+                .map_err(|p| check.error("membrane.eta0", p))?;
             let end = i == 0 || i + 1 == nodes.len();
             if e < 0.0 || (end && e != 0.0) {
-                return Err(bad(
+                return Err(check.error(
                     "membrane.eta0",
                     format!(
                         "is {e} at x = {x}; a drop's surface is >= 0 everywhere and 0 (dry floor) at both ends \
@@ -600,14 +620,8 @@ impl Scene {
             return Ok(());
         }
         let (speed, model) = if self.sealed() {
-            let speed =
-                speed::sealed_speed(&self.membrane, f, self.time.t_end, self.time.dt).map_err(|(key, problem)| {
-                    SceneError {
-                        file: file.into(),
-                        key,
-                        problem,
-                    }
-                })?;
+            let speed = speed::sealed_speed(&self.membrane, f, self.time.t_end, self.time.dt)
+                .map_err(|(key, problem)| Check::new(file).error(&key, problem))?;
             (speed, SpeedModel::SealedModes)
         } else {
             (f.fall_speed(), SpeedModel::Fall)
@@ -623,25 +637,19 @@ impl Scene {
     /// What a coupled scene needs beyond each section on its own: a coupling that can
     /// converge, and a fluid that fits under the membrane.
     fn validate_coupling(&self, file: &str) -> Result<(), SceneError> {
-        let err = |key: &str, problem: String| {
-            Err(SceneError {
-                file: file.into(),
-                key: key.into(),
-                problem,
-            })
-        };
+        let check = Check::new(file);
         let c = &self.coupling;
         if !(c.tolerance.is_finite() && c.tolerance > 0.0) {
-            return err(
+            return check.fail(
                 "coupling.tolerance",
                 format!("must be a positive number, got {}", c.tolerance),
             );
         }
         if c.max_iterations == 0 {
-            return err("coupling.max_iterations", "must be at least 1".into());
+            return check.fail("coupling.max_iterations", "must be at least 1".into());
         }
         if !(c.relaxation.is_finite() && c.relaxation > 0.0 && c.relaxation <= 1.0) {
-            return err(
+            return check.fail(
                 "coupling.relaxation",
                 format!("must be in (0, 1], got {}", c.relaxation),
             );
@@ -649,7 +657,7 @@ impl Scene {
         let (m, f) = (&self.membrane, &self.fluid);
         let columns = m.length / f.spacing;
         if (columns - columns.round()).abs() > 1e-6 * columns.max(1.0) {
-            return err(
+            return check.fail(
                 "fluid.spacing",
                 format!(
                     "must divide membrane.length = {} (the membrane's particles stand in columns one spacing \
@@ -661,7 +669,7 @@ impl Scene {
         let o = f.lattice_origin();
         let offset = o[0] / f.spacing;
         if (offset - offset.round()).abs() > 1e-6 {
-            return err(
+            return check.fail(
                 "fluid.walls",
                 format!(
                     "the particle lattice must have a line at x = 0, where the membrane starts; its origin is at x = {}",
@@ -670,7 +678,7 @@ impl Scene {
             );
         }
         if m.boundary == BoundaryKind::Periodic && f.periodic_x != Some([0.0, m.length]) {
-            return err(
+            return check.fail(
                 "fluid.periodic_x",
                 format!(
                     "a periodic membrane needs the fluid periodic over [0, {}] too",
@@ -679,29 +687,25 @@ impl Scene {
             );
         }
         if m.boundary == BoundaryKind::Fixed && f.periodic_x.is_some() {
-            return err(
+            return check.fail(
                 "fluid.periodic_x",
                 "a membrane with fixed ends closes the fluid at x = 0 and x = L; a periodic fluid under it needs \
                  membrane.boundary = \"periodic\""
                     .into(),
             );
         }
-        let eta0 = Formula::compile(&m.eta0, MEMBRANE_FORMULA_VARS).map_err(|p| SceneError {
-            file: file.into(),
-            key: "membrane.eta0".into(),
-            problem: p,
-        })?;
+        let eta0 = Formula::compile(&m.eta0, MEMBRANE_FORMULA_VARS).map_err(|p| check.error("membrane.eta0", p))?;
         for (i, v) in f.valves.iter().enumerate() {
             let key = |k: &str| format!("fluid.valves[{i}].{k}");
             let top = eta0.eval(&membrane_args(v.x, 0.0, m.length)).unwrap_or(f64::NAN);
             if !(v.x.is_finite() && v.x >= 0.0 && v.x <= m.length) {
-                return err(
+                return check.fail(
                     &key("x"),
                     format!("must lie on the membrane, in [0, {}], got {}", m.length, v.x),
                 );
             }
             if !(v.length.is_finite() && v.length >= 2.0 * f.spacing && v.length <= top + 1e-9 * f.spacing) {
-                return err(
+                return check.fail(
                     &key("length"),
                     format!(
                         "must be at least two spacings and at most eta0 there ({top}), got {}",
@@ -710,18 +714,18 @@ impl Scene {
                 );
             }
             if v.thickness == 0 {
-                return err(&key("thickness"), "must be at least 1".into());
+                return check.fail(&key("thickness"), "must be at least 1".into());
             }
             let [lo, hi] = v.stops;
             if !(lo <= 0.0 && hi >= 0.0 && lo > -1.5 && hi < 1.5) {
-                return err(
+                return check.fail(
                     &key("stops"),
                     format!("must hold 0 (the valve starts hanging down) within (-1.5, 1.5) rad, got [{lo}, {hi}]"),
                 );
             }
             if let Some(floor) = v.floor {
                 if !(floor.is_finite() && top - v.length >= floor - 1e-9 * f.spacing) {
-                    return err(
+                    return check.fail(
                         &key("floor"),
                         format!("the rod reaches down to {}, below the floor {floor}", top - v.length),
                     );
@@ -735,7 +739,7 @@ impl Scene {
                     BoundaryKind::Periodic => p[0].rem_euclid(m.length),
                     BoundaryKind::Fixed if (0.0..=m.length).contains(&p[0]) => p[0],
                     BoundaryKind::Fixed => {
-                        return err(
+                        return check.fail(
                             &format!("fluid.blocks[{i}]"),
                             format!(
                                 "has a particle at x = {:.6}, outside the membrane's span [0, {}]: a coupled fluid \
@@ -752,7 +756,7 @@ impl Scene {
                     continue;
                 }
                 if top.is_nan() || p[1] + 0.5 * f.spacing > top + 1e-9 * f.spacing {
-                    return err(
+                    return check.fail(
                         &format!("fluid.blocks[{i}]"),
                         format!(
                             "reaches above the membrane: the particle at ({:.6}, {:.6}) is not half a spacing below \
@@ -763,7 +767,7 @@ impl Scene {
                 }
             }
             if b.under_membrane && under == 0 {
-                return err(
+                return check.fail(
                     &format!("fluid.blocks[{i}]"),
                     format!(
                         "has under_membrane = true, and no lattice point of its box x = {:?}, y = {:?} lies under \
