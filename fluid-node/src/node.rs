@@ -44,21 +44,14 @@ struct FluidNode {
 /// The membrane's mesh and start as the scene gives them, if a membrane bounds the fluid.
 pub fn interface_of(scene: &schemas::scene::Scene) -> Result<Option<InterfaceSpec>, String> {
     use schemas::formula::Formula;
-    use schemas::scene::{membrane_args, BoundaryKind, MEMBRANE_FORMULA_VARS};
+    use schemas::scene::{sample_membrane, BoundaryKind, MEMBRANE_FORMULA_VARS};
     if !scene.coupled() {
         return Ok(None);
     }
     let m = &scene.membrane;
     let at_nodes = |key: &str, src: &str| -> Result<Vec<f64>, String> {
         let f = Formula::compile(src, MEMBRANE_FORMULA_VARS).map_err(|e| format!("membrane.{key}: {e}"))?;
-        scene
-            .membrane_x()
-            .iter()
-            .map(|&x| {
-                f.eval(&membrane_args(x, 0.0, m.length))
-                    .map_err(|e| format!("membrane.{key}: {e}"))
-            })
-            .collect()
+        sample_membrane(&f, &scene.membrane_x(), 0.0, m.length, key)
     };
     Ok(Some(InterfaceSpec {
         length: m.length,

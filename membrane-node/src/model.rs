@@ -7,7 +7,9 @@ use crate::dmf_surface::{DmfSurface, SurfaceParams};
 use crate::mesh::Mesh;
 use crate::solver::{Boundary, History, MembraneParams, MembraneSolver, StepReport};
 use schemas::formula::Formula;
-use schemas::scene::{angle_args, membrane_args, BoundaryKind, Scene, ANGLE_FORMULA_VARS, MEMBRANE_FORMULA_VARS};
+use schemas::scene::{
+    angle_args, membrane_args, sample_membrane, BoundaryKind, Scene, ANGLE_FORMULA_VARS, MEMBRANE_FORMULA_VARS,
+};
 use schemas::wire::layout;
 
 /// A saved membrane state (see [`Membrane::checkpoint`]).
@@ -34,15 +36,6 @@ pub struct Membrane {
     load: Vec<f64>,
     volume0: f64,
     last: StepReport,
-}
-
-fn sample(f: &Formula, x: &[f64], t: f64, length: f64, key: &str) -> Result<Vec<f64>, String> {
-    x.iter()
-        .map(|&xi| {
-            f.eval(&membrane_args(xi, t, length))
-                .map_err(|e| format!("membrane.{key}: {e}"))
-        })
-        .collect()
 }
 
 /// The droplet's surface solver from `membrane.surface`: gamma_s = -gamma cos theta per node.
@@ -95,15 +88,15 @@ impl Membrane {
             Formula::compile(src, MEMBRANE_FORMULA_VARS).map_err(|e| format!("membrane.{key}: {e}"))
         };
         let x = scene.membrane_x();
-        let eta0 = sample(&compile("eta0", &m.eta0)?, &x, 0.0, m.length, "eta0")?;
-        let eta_t0 = sample(&compile("eta_t0", &m.eta_t0)?, &x, 0.0, m.length, "eta_t0")?;
+        let eta0 = sample_membrane(&compile("eta0", &m.eta0)?, &x, 0.0, m.length, "eta0")?;
+        let eta_t0 = sample_membrane(&compile("eta_t0", &m.eta_t0)?, &x, 0.0, m.length, "eta_t0")?;
         let force = compile("force", &m.force)?;
         let steady_force = if force.uses(1) {
             None
         } else {
-            Some(sample(&force, &x, 0.0, m.length, "force")?)
+            Some(sample_membrane(&force, &x, 0.0, m.length, "force")?)
         };
-        let load0 = sample(&force, &x, 0.0, m.length, "force")?;
+        let load0 = sample_membrane(&force, &x, 0.0, m.length, "force")?;
         let descent = DescentOptions {
             tolerance: m.tolerance,
             max_iterations: m.max_iterations,

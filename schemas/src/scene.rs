@@ -17,6 +17,13 @@ pub fn membrane_args(x: f64, t: f64, length: f64) -> [f64; 4] {
     [x, t, length, std::f64::consts::PI]
 }
 
+/// A membrane formula at the points `x` at time `t`, its errors under `membrane.<key>`.
+pub fn sample_membrane(f: &Formula, x: &[f64], t: f64, length: f64, key: &str) -> Result<Vec<f64>, String> {
+    x.iter()
+        .map(|&xi| f.eval(&membrane_args(xi, t, length)).map_err(|e| format!("membrane.{key}: {e}")))
+        .collect()
+}
+
 /// Variables a contact-angle formula may read (the floor's wettability is a property of the
 /// floor, fixed in time), in the order [`angle_args`] supplies them.
 pub const ANGLE_FORMULA_VARS: &[&str] = &["x", "L", "pi"];
