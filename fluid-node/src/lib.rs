@@ -3,17 +3,15 @@
 
 pub mod bench;
 pub mod cells;
-pub mod deflation;
 pub mod diagnostics;
 pub mod geometry;
 pub mod hydrostatic;
-pub mod interface;
+pub mod boundary;
 pub mod kernel;
 pub mod mps;
-pub mod mps_hs_hl;
 pub mod node;
 pub mod particles;
-pub mod ppe;
+pub mod pressure;
 pub mod rigid;
 pub mod solver;
 pub mod timestep;

@@ -2,7 +2,7 @@
 //! orchestrator's commands (schemas::node_loop) until told to finish; failures go back as
 //! `Reply::Error`.
 
-use crate::interface::InterfaceSpec;
+use crate::boundary::InterfaceSpec;
 use crate::particles::Particles;
 use crate::solver::{build_coupled, FluidSolver, FluidState};
 use crate::StepDiagnostics;

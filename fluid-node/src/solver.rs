@@ -1,7 +1,7 @@
 //! The interface every fluid solver implements, its errors and saved state, and the factory.
 
 use crate::diagnostics::StepDiagnostics;
-use crate::interface::InterfaceSpec;
+use crate::boundary::InterfaceSpec;
 use crate::particles::{Kind, Particles};
 use schemas::fluid_scene::FluidSection;
 use schemas::scene::SceneError;
@@ -87,14 +87,8 @@ pub struct FluidState {
     pub time: f64,
     pub steps: u64,
     pub particles: Particles,
-    /// The membrane loads of that state, `[f_p, f_v]` (empty without a membrane).
-    pub loads: [Vec<f64>; 2],
-    /// The membrane's eta at its nodes where its particles stand (empty without a membrane):
-    /// the loads are zero at nodes with eta = 0 (dry, on the floor).
-    pub eta: Vec<f64>,
-    /// The valves' (angle, angular velocity) and hinge positions.
-    pub valves: Vec<crate::rigid::ValveState>,
-    pub hinges: Vec<[f64; 2]>,
+    /// The membrane's loads, eta where its particles stand, and the valves.
+    pub boundary: crate::boundary::BoundaryState,
 }
 
 /// A particle fluid solver. Time steps are given by the caller; with `fluid.adaptive_dt` a
@@ -138,7 +132,7 @@ pub fn build_coupled(
     interface: Option<InterfaceSpec>,
 ) -> Result<Box<dyn FluidSolver>, FluidError> {
     use crate::mps::{Mps, Standard};
-    use crate::mps_hs_hl::HsHl;
+    use crate::mps::HsHl;
     section.validate("scene")?;
     if interface.is_none() {
         // A coupled fluid's step was checked with the scene, at the speed the membrane gives it.

@@ -26,7 +26,7 @@ const T_END: f64 = 10.0;
 /// The membrane's height over the particle column that holds x: eta at the column's centre,
 /// where the membrane's particles stand (the boundary the fluid sees is that staircase, not
 /// the interpolant between column centres, which differ by a few spacings on a steep edge).
-fn column_eta(spec: &fluid_node::interface::InterfaceSpec, eta: &[f64], l0: f64, x: f64) -> f64 {
+fn column_eta(spec: &fluid_node::boundary::InterfaceSpec, eta: &[f64], l0: f64, x: f64) -> f64 {
     spec.interpolate(eta, ((x / l0).floor() + 0.5) * l0).0
 }
 

@@ -8,7 +8,7 @@
 //! orchestrator's package, so that it shares the build of `cosim`)
 //! (defaults 60, 4.0, 1: about the 3200 fluid particles of the dam break at a/40).
 
-use fluid_node::ppe::{pcg, Csr, Preconditioner, SolveOptions};
+use fluid_node::pressure::{pcg, Csr, Preconditioner, SolveOptions};
 use std::time::Instant;
 
 fn arg<T: std::str::FromStr>(k: usize, default: T) -> T {

@@ -1,5 +1,5 @@
 //! `mps-hs-hl`: MPS with lower pressure noise, after Khayyer & Gotoh and Tanaka & Masunaga.
-//! Four stages differ from [`crate::mps::Standard`]:
+//! Four stages differ from [`super::Standard`]:
 //!
 //! - source (HS, Khayyer & Gotoh 2009): the exact time derivative of the number density at
 //!   the predicted state, Dn/Dt = sum_j -r_e (x_ij . v_ij) / r_ij^3, so
@@ -27,7 +27,7 @@
 //! hold a column of water at rest.
 
 use crate::kernel::{beyond, weight_hl, Reference};
-use crate::mps::{Scheme, SourceInput};
+use super::{Scheme, SourceInput};
 
 #[derive(Debug, Clone, Copy, Default)]
 pub struct HsHl;

@@ -1,17 +1,4 @@
-//! Rigid valves: rods of particles hinged on the membrane (Koshizuka, Nobe & Oka 1998).
-//!
-//! A valve's particles are computed as fluid for a step (viscosity, pressure, collisions);
-//! then the body keeps only what a hinge allows: the rotation about the hinge, which moves
-//! with the membrane. Its angular velocity is the one that keeps the particles' angular
-//! momentum about the hinge (equal masses): omega = sum r x (v - v_h) / sum |r|^2, its tip
-//! moving at most a fifth of a spacing per sub-step, less a hinge spring's angular impulse
-//! towards the closing stop (`spring`, default none). The angle is held within the stops and,
-//! if the valve has a floor, so that the tip stays half a spacing above it; a stop absorbs
-//! the rotation against it (an inelastic contact). The pivot is half a spacing below the
-//! membrane, at the centre of the rod's top row: pivoting at the interface itself would swing
-//! the rod's top corners up into the membrane's particles. The rod being moved kinematically,
-//! fluid particles it runs into are then pushed out of its way ([`Valve::contact`]): a
-//! collision with the rigid body that keeps the angular momentum about the hinge.
+//! A valve: a rod of particles hinged on the membrane.
 
 use crate::cells::Domain;
 use crate::particles::{Kind, Particles};
@@ -22,22 +9,22 @@ pub struct Valve {
     /// Its particles' indices.
     pub particles: Vec<usize>,
     /// Their positions relative to the hinge at angle 0 (hanging straight down).
-    body: Vec<[f64; 2]>,
+    pub(super) body: Vec<[f64; 2]>,
     pub hinge_x: f64,
     pub angle: f64,
     pub omega: f64,
-    stops: [f64; 2],
-    floor: Option<f64>,
+    pub(super) stops: [f64; 2],
+    pub(super) floor: Option<f64>,
     /// Distance of the farthest particle from the hinge along the rod.
-    reach: f64,
+    pub(super) reach: f64,
     /// The rectangle of the particles' centres in body coordinates, `[x0, x1, y0, y1]`: what the
     /// fluid touches (a particle a spacing from its neighbours along the rod would let fluid
     /// through the gaps at the contact distance).
-    bounds: [f64; 4],
-    half_spacing: f64,
+    pub(super) bounds: [f64; 4],
+    pub(super) half_spacing: f64,
     /// The hinge spring's angular acceleration per radian from the closing stop: its torque per
     /// radian over the rod's moment of inertia about the hinge (particles of mass rho l0^2).
-    spring_rate: f64,
+    pub(super) spring_rate: f64,
 }
 
 /// A valve's motion state, saved with a checkpoint.
@@ -138,7 +125,7 @@ impl Valve {
     /// |angle| >= acos(c); the floor turns the rod to the side of them that the stops allow (a
     /// valve pushed shut against its stop by the flow, while its hinge sinks, must still swing
     /// open over the floor rather than dig its tip into it).
-    fn admissible(&self, prev: f64, proposed: f64, hinge: [f64; 2], h: f64) -> f64 {
+    pub(super) fn admissible(&self, prev: f64, proposed: f64, hinge: [f64; 2], h: f64) -> f64 {
         let mut angle = proposed;
         if self.floor.is_some() {
             // the tip, on the rod's axis, stays half a spacing above the floor (a corner of a
@@ -165,7 +152,7 @@ impl Valve {
     }
 
     /// Put the particles at the body's angle about `hinge`, moving with its rotation.
-    fn place(&self, hinge: [f64; 2], hinge_v: [f64; 2], domain: &Domain, p: &mut Particles) {
+    pub(super) fn place(&self, hinge: [f64; 2], hinge_v: [f64; 2], domain: &Domain, p: &mut Particles) {
         let (sin, cos) = self.angle.sin_cos();
         for (&i, b) in self.particles.iter().zip(&self.body) {
             let r = [cos * b[0] - sin * b[1], sin * b[0] + cos * b[1]];
@@ -173,145 +160,6 @@ impl Valve {
             domain.wrap(&mut x);
             p.position[i] = x;
             p.velocity[i] = [hinge_v[0] - self.omega * r[1], hinge_v[1] + self.omega * r[0]];
-        }
-    }
-
-    /// Contact with the fluid, after [`Valve::constrain`]: the rod is moved kinematically, and
-    /// turning or carried by its hinge it can run into fluid particles faster than the pressure
-    /// step moves them away (a particle squeezed at its tip is then flung out). So every fluid
-    /// particle closer than `distance` to a rod particle is handled as a collision with the
-    /// rigid body, as in the MPS collision step but with the rod's effective mass at the
-    /// contact, I / (r x n)^2 (I = sum |r|^2, equal particle masses, r the arm from the hinge,
-    /// n the contact normal): if they approach along n, an impulse with restitution
-    /// `restitution` that keeps the angular momentum about the hinge (the hinge takes the
-    /// linear reaction); then the overlap is undone along n, shared in inverse proportion to the
-    /// two masses (the rod yields by turning, within its stops, never into the floor), until no
-    /// pair is closer than `distance`. Returns the contacts that exchanged momentum.
-    #[allow(clippy::too_many_arguments)]
-    pub fn contact(
-        &mut self,
-        h: f64,
-        hinge: [f64; 2],
-        hinge_v: [f64; 2],
-        distance: f64,
-        restitution: f64,
-        domain: &Domain,
-        p: &mut Particles,
-    ) -> u32 {
-        let extent = self.body.iter().map(|b| b[0].hypot(b[1])).fold(0.0, f64::max) + distance;
-        let inertia: f64 = self.body.iter().map(|b| b[0] * b[0] + b[1] * b[1]).sum();
-        let near: Vec<usize> = (0..p.len())
-            .filter(|&i| p.kind[i].is_fluid())
-            .filter(|&i| {
-                let d = domain.delta(hinge, p.position[i]);
-                d[0] * d[0] + d[1] * d[1] < extent * extent
-            })
-            .collect();
-        if near.is_empty() || inertia == 0.0 {
-            return 0;
-        }
-        let cross = |a: [f64; 2], b: [f64; 2]| a[0] * b[1] - a[1] * b[0];
-        // 1. Momentum, once, at the positions the rigid update left.
-        let mut hits = 0;
-        for &i in &near {
-            let (arm, n, r) = self.nearest(hinge, domain, p, i);
-            if r >= distance {
-                continue;
-            }
-            let at = [hinge_v[0] - self.omega * arm[1], hinge_v[1] + self.omega * arm[0]];
-            let v = p.velocity[i];
-            let approach = (v[0] - at[0]) * n[0] + (v[1] - at[1]) * n[1];
-            if approach < 0.0 {
-                let k = cross(arm, n).powi(2) / inertia;
-                let j = -(1.0 + restitution) * approach / (1.0 + k);
-                p.velocity[i] = [v[0] + j * n[0], v[1] + j * n[1]];
-                self.omega -= j * cross(arm, n) / inertia;
-                hits += 1;
-            }
-        }
-        // 2. Positions: undo the overlaps, one pair at a time (no momentum moves in this part).
-        const SWEEPS: usize = 50;
-        let least = self.floor_angle(hinge[1]);
-        for _ in 0..SWEEPS {
-            let mut worst: f64 = 0.0;
-            for &i in &near {
-                let (arm, n, r) = self.nearest(hinge, domain, p, i);
-                if r >= distance {
-                    continue;
-                }
-                worst = worst.max(distance - r);
-                let k = cross(arm, n).powi(2) / inertia;
-                let turn = -(distance - r) * cross(arm, n) / inertia / (1.0 + k);
-                let proposed = (self.angle + turn).clamp(self.stops[0], self.stops[1]);
-                let angle = if proposed.abs() < least && proposed.abs() < self.angle.abs() {
-                    self.angle // never into the floor
-                } else {
-                    proposed
-                };
-                // the fluid particle takes what the rod does not
-                let yielded = (angle - self.angle) * -cross(arm, n);
-                let a = (distance - r - yielded).max(0.0);
-                let mut x = [p.position[i][0] + a * n[0], p.position[i][1] + a * n[1]];
-                domain.wrap(&mut x);
-                p.position[i] = x;
-                if angle != self.angle {
-                    self.angle = angle;
-                    self.place(hinge, hinge_v, domain, p);
-                }
-            }
-            if worst <= 1e-9 * distance {
-                break;
-            }
-        }
-        // the stops and the floor absorb a rotation into them
-        let ahead =
-            (self.admissible(self.angle, self.angle + h * self.omega, [hinge[1], hinge_v[1]], h) - self.angle) / h;
-        self.omega = if self.omega > 0.0 {
-            self.omega.min(ahead.max(0.0))
-        } else {
-            self.omega.max(ahead.min(0.0))
-        };
-        self.place(hinge, hinge_v, domain, p);
-        hits
-    }
-
-    /// The point of the rod's rectangle nearest to particle `i`: its arm from the hinge, the unit
-    /// normal from it to `i` (out of the rod), the distance (negative inside the rectangle).
-    fn nearest(&self, hinge: [f64; 2], domain: &Domain, p: &Particles, i: usize) -> ([f64; 2], [f64; 2], f64) {
-        let (sin, cos) = self.angle.sin_cos();
-        let d = domain.delta(hinge, p.position[i]);
-        let q = [cos * d[0] + sin * d[1], -sin * d[0] + cos * d[1]]; // in body coordinates
-        let [x0, x1, y0, y1] = self.bounds;
-        let c = [q[0].clamp(x0, x1), q[1].clamp(y0, y1)];
-        let (e, r) = if c != q {
-            let e = [q[0] - c[0], q[1] - c[1]];
-            let r = e[0].hypot(e[1]);
-            ([e[0] / r, e[1] / r], r)
-        } else {
-            // inside: out through the nearest side
-            let sides = [
-                (q[0] - x0, [-1.0, 0.0]),
-                (x1 - q[0], [1.0, 0.0]),
-                (q[1] - y0, [0.0, -1.0]),
-                (y1 - q[1], [0.0, 1.0]),
-            ];
-            let (depth, e) = sides
-                .into_iter()
-                .fold((f64::INFINITY, [0.0, 0.0]), |a, s| if s.0 < a.0 { s } else { a });
-            (e, -depth)
-        };
-        let c = if r < 0.0 { q } else { c };
-        let arm = [cos * c[0] - sin * c[1], sin * c[0] + cos * c[1]];
-        (arm, [cos * e[0] - sin * e[1], sin * e[0] + cos * e[1]], r)
-    }
-
-    /// The smallest |angle| at which the tip clears the floor (0 without one).
-    fn floor_angle(&self, hinge_y: f64) -> f64 {
-        match self.floor {
-            Some(floor) => ((hinge_y - floor - self.half_spacing) / self.reach)
-                .clamp(-1.0, 1.0)
-                .acos(),
-            None => 0.0,
         }
     }
 }
@@ -510,6 +358,11 @@ mod tests {
         d
     }
 
+    /// Neighbour lists in which every particle sees every other.
+    fn everyone(p: &Particles, domain: &Domain) -> crate::cells::Neighbours {
+        crate::cells::Neighbours::build(&p.position, domain, 10.0).unwrap()
+    }
+
     #[test]
     fn a_rod_driven_into_fluid_never_brings_a_fluid_particle_within_the_contact_distance() {
         let domain = Domain { periodic_x: None };
@@ -523,7 +376,8 @@ mod tests {
                 p.velocity[i] = [2.0, 0.0];
             }
             v.constrain(0.01, [0.5, 0.95], [0.0, 0.0], &domain, &mut p);
-            v.contact(0.01, [0.5, 0.95], [0.0, 0.0], distance, 0.2, &domain, &mut p);
+            let nb = everyone(&p, &domain);
+            v.contact(0.01, [0.5, 0.95], [0.0, 0.0], distance, 0.2, &domain, &nb, &mut p);
             let d = closest(&v, &p, &fluid);
             assert!(
                 d >= distance * (1.0 - 1e-9),
@@ -567,7 +421,8 @@ mod tests {
                     .sum::<f64>()
         };
         let (before, omega) = (momentum(&v, &p), v.omega);
-        let hits = v.contact(0.01, hinge, [0.0, 0.0], 0.05, 0.2, &domain, &mut p);
+        let nb = everyone(&p, &domain);
+        let hits = v.contact(0.01, hinge, [0.0, 0.0], 0.05, 0.2, &domain, &nb, &mut p);
         assert!(hits >= 3, "{hits}");
         assert!(
             v.omega < omega,

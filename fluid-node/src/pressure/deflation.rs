@@ -18,7 +18,7 @@
 //! Everything here is sequential or split in fixed ranges, so it is the same on any number of
 //! threads.
 
-use crate::ppe::Csr;
+use super::csr::{max2, row_dot, Csr, CsrError};
 use rayon::prelude::*;
 
 /// Rows per parallel task of the set-up.
@@ -53,7 +53,7 @@ impl Deflation {
     /// The coarse level of A, or None if there is nothing to deflate or E is not positive
     /// definite to rounding (then the one-level preconditioner is used alone).
     ///
-    /// `max_off[i]`: the largest off-diagonal magnitude of row i (see [`crate::ppe::max_off`]).
+    /// `max_off[i]`: the largest off-diagonal magnitude of row i (see [`super::max_off`]).
     pub fn new(a: &Csr, theta: f64, max_off: &[f64]) -> Option<Deflation> {
         let (agg0, k) = aggregate(a, theta, max_off);
         if k == 0 {
@@ -113,7 +113,7 @@ impl Deflation {
                 .sum();
             let (s, e) = (self.azt_start[c], self.azt_start[c + 1]);
             g[c - lo] = gc;
-            y[c - lo] = gc - crate::ppe::row_dot(&self.azt_col[s..e], &self.azt_val[s..e], z);
+            y[c - lo] = gc - row_dot(&self.azt_col[s..e], &self.azt_val[s..e], z);
         }
     }
 
@@ -163,7 +163,7 @@ fn aggregate(a: &Csr, theta: f64, max_off: &[f64]) -> (Vec<u32>, usize) {
         let (cols, vals) = (a.cols(), a.vals());
         a.row(i).filter_map(move |e| {
             let j = cols[e] as usize;
-            (j != i && vals[e].abs() >= theta * crate::ppe::max2(max_i, max_off[j]) && vals[e] != 0.0)
+            (j != i && vals[e].abs() >= theta * max2(max_i, max_off[j]) && vals[e] != 0.0)
                 .then_some((j, e))
         })
     };
@@ -290,7 +290,7 @@ fn coarse_matrix(
     az: &AzRows,
     (members_start, members): &(Vec<usize>, Vec<u32>),
     k: usize,
-) -> Result<Csr, crate::ppe::CsrError> {
+) -> Result<Csr, CsrError> {
     let mut acc = vec![0.0; k];
     let mut seen = vec![false; k];
     let mut rows = Vec::with_capacity(k);
