@@ -144,7 +144,7 @@ pub struct FluidSection {
 }
 
 /// The preconditioner M = L L^T of the pressure CG (L lower triangular); from 1500 unknowns
-/// on (`fluid_node::ppe::DEFLATE_MIN`), a coarse level over aggregates of particles is added to either.
+/// on (`fluid_node::pressure::DEFLATE_MIN`), a coarse level over aggregates of particles is added to either.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Preconditioner {

@@ -4,7 +4,7 @@
 use super::csr::{check_dims, dot, max_off, row_dot, Csr, DOT_CHUNK};
 use super::deflation::{Deflation, STRENGTH};
 use super::factor::{Factor, Preconditioner};
-use super::lanes::{Lanes, Out, Slot, SpinBarrier};
+use super::lanes::{Lanes, Out, Start, Vectors};
 use rayon::prelude::*;
 
 /// What a solve did.
@@ -72,9 +72,8 @@ impl SolveOptions {
     }
 }
 
-/// From this many unknowns on the CG gets the coarse level (see [`crate::deflation`]): below,
-/// it costs about what it saves (dam break a/20, ~800 unknowns: 20 -> 13.5 iterations, the
-/// same time; a/40, ~3200: 36 -> 17, 10-30 % less solve time; measured with IC(0)).
+/// From this many unknowns on the CG gets the coarse level (see [`super::deflation`]): below,
+/// it costs about what it saves (measured in docs/fluid.md, the pressure solver).
 pub const DEFLATE_MIN: usize = 1500;
 
 /// Solve A x = b by preconditioned conjugate gradients from the initial guess in `x`, the
@@ -129,7 +128,8 @@ pub fn pcg(a: &Csr, b: &[f64], x: &mut [f64], opts: &SolveOptions, split: [usize
         let out = Out(r.as_mut_ptr());
         chunked(n, par_mul, |_, rg| {
             for i in rg {
-                // SAFETY: chunk ranges are disjoint.
+                // SAFETY: i < n = r.len(), the chunks' ranges are disjoint, and r is not read
+                // until `chunked` returns.
                 unsafe { out.set(i, b[i] - row(i, x)) };
             }
         });
@@ -176,26 +176,23 @@ pub fn pcg(a: &Csr, b: &[f64], x: &mut [f64], opts: &SolveOptions, split: [usize
     } else {
         1
     };
-    let shared = Lanes {
-        a,
-        m: &m,
-        defl: defl.as_ref(),
-        n,
-        x: Out(x.as_mut_ptr()),
-        r: Out(r.as_mut_ptr()),
-        z: Out(z.as_mut_ptr()),
-        p: Out(p.as_mut_ptr()),
-        ap: Out(ap.as_mut_ptr()),
-        y: Out(y.as_mut_ptr()),
-        g: Out(g.as_mut_ptr()),
-        partial: std::array::from_fn(|_| Slot(std::cell::UnsafeCell::new(0.0))),
-        barrier: SpinBarrier::default(),
-        rz0: rz,
-        res0: res,
+    let vectors = Vectors {
+        x,
+        r: &mut r,
+        z: &mut z,
+        p: &mut p,
+        ap: &mut ap,
+        y: &mut y,
+        g: &mut g,
+    };
+    let start = Start {
+        rz,
+        res,
         bnorm,
         tol,
         max_iter,
     };
+    let shared = Lanes::new(a, &m, defl.as_ref(), vectors, start);
     let (iterations, res, converged) = if lanes == 2 {
         std::thread::scope(|s| {
             let h = s.spawn(|| shared.run(Some(1)));

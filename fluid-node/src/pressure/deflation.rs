@@ -27,9 +27,8 @@ const ROWS: usize = 1024;
 /// A coupling a_ij is strong if |a_ij| >= theta max(m_i, m_j), m_i the largest off-diagonal
 /// magnitude of row i; aggregates are a particle and its strong neighbours. With the MPS
 /// Laplacian weight re/r - 1 (re = 4 spacings) 0.25 takes pairs closer than ~2.3 spacings:
-/// aggregates of ~25 particles. 0.4 (~10 particles) saves a few iterations, but the coarse
-/// Cholesky costs ~k^2 for k aggregates in 2-D (k rows, a band of ~sqrt(k)): at 1e5 unknowns
-/// 4096 aggregates factorise in ~15 ms, 2.7 times as many would take ~7 times that.
+/// aggregates of ~25 particles. Stronger thresholds make smaller aggregates, more of them, and
+/// the coarse Cholesky costs ~k^2 for k aggregates in 2-D (see docs/fluid.md).
 pub const STRENGTH: f64 = 0.25;
 
 const NONE: u32 = u32::MAX;

@@ -245,6 +245,13 @@ impl Factor {
         }
     }
 
+    // `sweeps_in_bounds`: the sweeps below read z[c - zoff] unchecked for the columns c of
+    // rows `rows`. Their callers pass (0..n0, z[..n0], 0), (n0..n0 + n1, z[n0..n0 + n1], n0) or
+    // (any rows, all of z, 0). A row's columns are at most its own index (a lower factor) and
+    // at least 0, so the first and last cases are in bounds with z of the dimension
+    // (`Factor::apply` and `Lanes::new` check it); rows of the second part have no column
+    // below n0 (`checked_split` keeps a split only if that holds, else none).
+
     /// L y = r over rows `rows`, z holding rows zoff.. (every row they reference).
     pub(super) fn forward(&self, rows: std::ops::Range<usize>, r: &[f64], z: &mut [f64], zoff: usize) {
         for i in rows {
@@ -252,7 +259,7 @@ impl Factor {
             let mut s = r[i];
             for (&c, &v) in self.col[lo..hi].iter().zip(&self.val[lo..hi]) {
                 debug_assert!(c as usize >= zoff && (c as usize) - zoff < z.len());
-                // SAFETY: the columns of these rows lie in zoff..zoff + z.len().
+                // SAFETY: see `Factor::sweeps_in_bounds`.
                 s -= v * unsafe { *z.get_unchecked(c as usize - zoff) };
             }
             z[i - zoff] = s / self.val[hi];
@@ -267,7 +274,7 @@ impl Factor {
             z[i - zoff] = zi;
             for (&c, &v) in self.col[lo..hi].iter().zip(&self.val[lo..hi]) {
                 debug_assert!(c as usize >= zoff && (c as usize) - zoff < z.len());
-                // SAFETY: the columns of these rows lie in zoff..zoff + z.len().
+                // SAFETY: see `Factor::sweeps_in_bounds`.
                 unsafe { *z.get_unchecked_mut(c as usize - zoff) -= v * zi };
             }
         }
@@ -283,7 +290,7 @@ impl Factor {
             dot += r[i] * zi;
             for (&c, &v) in self.col[lo..hi].iter().zip(&self.val[lo..hi]) {
                 debug_assert!(c as usize >= zoff && (c as usize) - zoff < z.len());
-                // SAFETY: the columns of these rows lie in zoff..zoff + z.len().
+                // SAFETY: see `Factor::sweeps_in_bounds`.
                 unsafe { *z.get_unchecked_mut(c as usize - zoff) -= v * zi };
             }
         }
@@ -310,12 +317,7 @@ impl Factor {
 }
 
 /// The preconditioner is IC(0) of A without its couplings weaker than this fraction of the
-/// rows' strongest (compensated on the diagonal, see [`Factor::sparsified`]): with the default
-/// Laplacian radius of 4 spacings the factorisation and the triangular solves get much cheaper,
-/// for more iterations (dam break, 1 thread: `mps` 26 -> 37 at a/40, 56 -> 72 at a/80;
-/// `mps-hs-hl`, whose 1/r^3 kernel puts more weight on the far pairs, 26 -> 57 and 57 -> 95),
-/// and still 7-15 % less wall time (measured at a/40 and a/80; 0.03 gives fewer iterations but
-/// less gain). The tolerance of the solve is unchanged. The same drop under the coarse level
-/// of [`crate::deflation`]: 0.3 was ~10 % faster on `mps` but doubled the iterations of
-/// `mps-hs-hl` over a whole dam break at a/40 (17.6 -> 38.4, solve 6.6 -> 10.3 ms per step).
+/// rows' strongest (compensated on the diagonal, see [`Factor::sparsified`]): the factorisation
+/// and the triangular solves get much cheaper for somewhat more iterations, less wall time in
+/// all (measured in docs/fluid.md, the pressure solver). The tolerance is unchanged.
 pub const IC_DROP: f64 = 0.1;

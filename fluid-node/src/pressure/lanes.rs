@@ -7,16 +7,44 @@ use super::factor::Factor;
 /// A raw view of a vector that disjoint chunks write through.
 #[derive(Clone, Copy)]
 pub(super) struct Out(pub(super) *mut f64);
+// SAFETY: an `Out` is only a pointer; every access through it is an `unsafe` call whose
+// caller guarantees the index is in bounds and that no other thread reads or writes that
+// element meanwhile.
 unsafe impl Send for Out {}
+// SAFETY: as for Send.
 unsafe impl Sync for Out {}
 
 impl Out {
     /// # Safety
-    /// Callers write each index from one chunk only, and nothing else reads it meanwhile.
+    /// `i` is within the vector, each index is written from one chunk only, and nothing else
+    /// reads it meanwhile.
     #[inline]
     pub(super) unsafe fn set(self, i: usize, v: f64) {
+        // SAFETY: the caller's contract.
         unsafe { *self.0.add(i) = v };
     }
+}
+
+/// The vectors the lanes work on: x, r, z, p, ap of the dimension n, y and g of the coarse
+/// level's (0 without one).
+pub(super) struct Vectors<'a> {
+    pub x: &'a mut [f64],
+    pub r: &'a mut [f64],
+    pub z: &'a mut [f64],
+    pub p: &'a mut [f64],
+    pub ap: &'a mut [f64],
+    pub y: &'a mut [f64],
+    pub g: &'a mut [f64],
+}
+
+/// Where the iterations start and when they stop.
+pub(super) struct Start {
+    /// r . z and the relative residual after the initial guess.
+    pub rz: f64,
+    pub res: f64,
+    pub bnorm: f64,
+    pub tol: f64,
+    pub max_iter: u32,
 }
 
 /// A sense-reversing barrier of two lanes that spins (yielding after a while).
@@ -48,35 +76,81 @@ impl SpinBarrier {
 }
 
 /// A partial sum one lane writes and both read after a barrier.
-pub(super) struct Slot(pub(super) std::cell::UnsafeCell<f64>);
+struct Slot(std::cell::UnsafeCell<f64>);
+// SAFETY: a slot is written by one lane between two barriers and read only after the next
+// one (see `Lanes::set` and `Lanes::get`), so no access races.
 unsafe impl Sync for Slot {}
 
-/// The state the CG lanes share (vectors written through disjoint ranges between barriers).
+/// The state the CG lanes share: the vectors as raw pointers, written through disjoint ranges
+/// between barriers. Made only by [`Lanes::new`], which checks every length: the unchecked
+/// accesses in [`Lanes::run`] rely on it.
 pub(super) struct Lanes<'a> {
-    pub(super) a: &'a Csr,
-    pub(super) m: &'a Factor,
+    a: &'a Csr,
+    m: &'a Factor,
     /// The coarse level, if the directions are deflated.
-    pub(super) defl: Option<&'a Deflation>,
-    pub(super) n: usize,
-    pub(super) x: Out,
-    pub(super) r: Out,
-    pub(super) z: Out,
-    pub(super) p: Out,
-    pub(super) ap: Out,
+    defl: Option<&'a Deflation>,
+    n: usize,
+    x: Out,
+    r: Out,
+    z: Out,
+    p: Out,
+    ap: Out,
     /// Z^T r - (AZ)^T z and Z^T r (see [`Deflation::coarse_rhs`]).
-    pub(super) y: Out,
-    pub(super) g: Out,
+    y: Out,
+    g: Out,
     /// [phase][lane] partial sums: p.Ap, r.r, r.z (separator, part 0, part 1).
-    pub(super) partial: [Slot; 7],
-    pub(super) barrier: SpinBarrier,
-    pub(super) rz0: f64,
-    pub(super) res0: f64,
-    pub(super) bnorm: f64,
-    pub(super) tol: f64,
-    pub(super) max_iter: u32,
+    partial: [Slot; 7],
+    barrier: SpinBarrier,
+    rz0: f64,
+    res0: f64,
+    bnorm: f64,
+    tol: f64,
+    max_iter: u32,
+    /// The vectors behind the pointers, borrowed for as long as the lanes live.
+    _vectors: std::marker::PhantomData<&'a mut [f64]>,
 }
 
-impl Lanes<'_> {
+impl<'a> Lanes<'a> {
+    /// Panics unless the factor, the coarse level and the vectors fit the matrix.
+    pub(super) fn new(a: &'a Csr, m: &'a Factor, defl: Option<&'a Deflation>, v: Vectors<'a>, start: Start) -> Self {
+        let (n, k) = (a.n, defl.map_or(0, Deflation::unknowns));
+        let [n0, n1] = m.split;
+        assert!(m.n == n && n0 + n1 <= n, "CG lanes: a factor of dimension {} for a matrix of {n}", m.n);
+        assert!(defl.is_none_or(|d| d.agg.len() == n), "CG lanes: a coarse level of another dimension");
+        for (name, len, want) in [
+            ("x", v.x.len(), n),
+            ("r", v.r.len(), n),
+            ("z", v.z.len(), n),
+            ("p", v.p.len(), n),
+            ("ap", v.ap.len(), n),
+            ("y", v.y.len(), k),
+            ("g", v.g.len(), k),
+        ] {
+            assert!(len == want, "CG lanes: {name} has {len} entries, not {want}");
+        }
+        Lanes {
+            a,
+            m,
+            defl,
+            n,
+            x: Out(v.x.as_mut_ptr()),
+            r: Out(v.r.as_mut_ptr()),
+            z: Out(v.z.as_mut_ptr()),
+            p: Out(v.p.as_mut_ptr()),
+            ap: Out(v.ap.as_mut_ptr()),
+            y: Out(v.y.as_mut_ptr()),
+            g: Out(v.g.as_mut_ptr()),
+            partial: std::array::from_fn(|_| Slot(std::cell::UnsafeCell::new(0.0))),
+            barrier: SpinBarrier::default(),
+            rz0: start.rz,
+            res0: start.res,
+            bnorm: start.bnorm,
+            tol: start.tol,
+            max_iter: start.max_iter,
+            _vectors: std::marker::PhantomData,
+        }
+    }
+
     /// Rows of lane l in the vector work.
     fn rows(&self, l: usize) -> std::ops::Range<usize> {
         let h = self.n / 2;
@@ -116,8 +190,12 @@ impl Lanes<'_> {
         let (a, m, n) = (self.a, self.m, self.n);
         let [n0, n1] = m.split;
         let s0 = n0 + n1;
-        // SAFETY (throughout): between two barriers each element is written by one lane only,
-        // and read by the other only after the next barrier.
+        // The phases below share the vectors by raw pointers. Their lengths were checked by
+        // `new`; within a phase (between two barriers, or one lane after the other on one
+        // thread) a vector is either only read, by both lanes, or written by one lane on its
+        // own rows, and read by the other only after the next barrier.
+        // SAFETY: `o` points at n initialised values (checked by `new`) and `vec` is taken only
+        // of a vector that no lane writes in the phase that reads it.
         let vec = |o: Out| unsafe { std::slice::from_raw_parts(o.0 as *const f64, n) };
         let mut rz = self.rz0;
         let mut res = self.res0;
@@ -131,6 +209,7 @@ impl Lanes<'_> {
                 for i in self.rows(l) {
                     let (lo, hi) = (a.row_start[i], a.row_start[i + 1]);
                     let v = row_dot(&a.col[lo..hi], &a.val[lo..hi], pr);
+                    // SAFETY: i < n is in this lane's rows; ap is not read in this phase.
                     unsafe { self.ap.set(i, v) };
                     s += pr[i] * v;
                 }
@@ -146,6 +225,8 @@ impl Lanes<'_> {
                 let (pr, apr) = (vec(self.p), vec(self.ap));
                 let mut s = 0.0;
                 for i in self.rows(l) {
+                    // SAFETY: i < n is in this lane's rows: x and r are read and written only
+                    // there in this phase.
                     unsafe {
                         let ri = *self.r.0.add(i) - alpha * apr[i];
                         self.x.set(i, *self.x.0.add(i) + alpha * pr[i]);
@@ -161,6 +242,8 @@ impl Lanes<'_> {
             }
             // z = M^-1 r, with r . z: the parts forward, the separator, the parts backward.
             let r = vec(self.r);
+            // SAFETY: the two parts 0..n0 and n0..n0 + n1 of z (within n, checked by `new`)
+            // are disjoint, each lane takes its own, and z is not read otherwise in the phase.
             let zpart = |l: usize| unsafe {
                 if l == 0 {
                     (0..n0, std::slice::from_raw_parts_mut(self.z.0, n0), 0)
@@ -174,6 +257,7 @@ impl Lanes<'_> {
             });
             self.phase(lane, |l| {
                 if l == 0 {
+                    // SAFETY: lane 1 does nothing in this phase: lane 0 has z to itself.
                     let zs = unsafe { std::slice::from_raw_parts_mut(self.z.0, n) };
                     m.forward(s0..n, r, zs, 0);
                     self.set(4, m.backward_dot(s0..n, zs, 0, r));
@@ -191,6 +275,7 @@ impl Lanes<'_> {
                 self.phase(lane, |l| {
                     let zr = vec(self.z);
                     for i in self.rows(l) {
+                        // SAFETY: i < n is in this lane's rows, where alone p is touched.
                         unsafe { self.p.set(i, zr[i] + beta * *self.p.0.add(i)) };
                     }
                 });
@@ -203,12 +288,18 @@ impl Lanes<'_> {
             self.phase(lane, |l| {
                 let rows = if l == 0 { 0..k / 2 } else { k / 2..k };
                 let (lo, len) = (rows.start, rows.len());
+                // SAFETY: rows lo..lo + len of y and g (length k, checked by `new`) are this
+                // lane's half of the coarse rows, disjoint from the other's.
                 let ys = unsafe { std::slice::from_raw_parts_mut(self.y.0.add(lo), len) };
+                // SAFETY: as for y.
                 let gs = unsafe { std::slice::from_raw_parts_mut(self.g.0.add(lo), len) };
                 d.coarse_rhs(rows, vec(self.r), vec(self.z), gs, ys);
             });
+            // SAFETY: y and g have k values and are only read until the next coarse phase,
+            // after a barrier.
             mu.copy_from_slice(unsafe { std::slice::from_raw_parts(self.y.0 as *const f64, k) });
             d.coarse_solve(&mut mu);
+            // SAFETY: as for y.
             let g = unsafe { std::slice::from_raw_parts(self.g.0 as *const f64, k) };
             // r . (z + Z mu) = r . z + (Z^T r) . mu.
             let rz_new = rz_new + g.iter().zip(&mu).map(|(u, v)| u * v).sum::<f64>();
@@ -218,6 +309,7 @@ impl Lanes<'_> {
                 let zr = vec(self.z);
                 for i in self.rows(l) {
                     let c = d.agg[i] as usize;
+                    // SAFETY: i < n is in this lane's rows, where alone p is touched.
                     unsafe { self.p.set(i, zr[i] + mu[c] + beta * *self.p.0.add(i)) };
                 }
             });
