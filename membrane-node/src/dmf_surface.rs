@@ -20,11 +20,11 @@
 //! last resort a majorant (chi's tangent plus its curvature bound), whose minimiser always
 //! lowers J. The step ends when J's stationarity residual is below the tolerance.
 //!
-//! The ramp's choice matters on a mesh (measured; docs/droplet.md): chi's slope at 0 is what
+//! The ramp's choice matters on a mesh (measured in docs/droplet.md): chi's slope at 0 is what
 //! keeps a dry node dry, and a kink anywhere else (the linear ramp min(t, 1)) pins the contact
 //! line between nodes, within a band of angles ~ hx / eps wide. The smooth chi with slope 1 at
-//! 0 and eps = 4 elements (the default) holds the angle to about 1 %; refining the mesh and,
-//! more slowly, eps brings it down.
+//! 0 and eps = 4 elements (the default) pins least; refining the mesh and, more slowly, eps
+//! brings the error down.
 //!
 //! *Not in the paper:* the minimiser, the ramp's shape and the wetted-floor memory
 //! (`passed`: the initial footprint, and nodes the drop's bulk has covered since, eta >= eps,

@@ -40,11 +40,8 @@
 //! wall condition of the pressure equation and the normalisation of the gradient.
 //! [`Standard`] is the 1996 method with the textbook's relaxation of the source:
 //! b = relaxation rho/h^2 (n* - n0)/n0 (n* and n0 with the number-density radius, 3.1
-//! spacings by default: MPS-Basic's value; the 1996 paper's 2.1 makes the source, which sees
-//! about 12 neighbours, turn the particles' jitter into a pressure noise of 0.4 rho g H in the
-//! hydrostatic tank, and with negative pressures clipped the mean bottom pressure reads 2.6 %
-//! high; 3.1 brings the noise to 0.1 and the level to the -0.5 l0/H of p = 0 at the top
-//! particle's centre), the Laplacian 2d/(lambda n0) sum (p_j - p_i) w, dummies
+//! spacings by default: MPS-Basic's value; why not the 1996 paper's 2.1 is in docs/fluid.md,
+//! the number-density radius), the Laplacian 2d/(lambda n0) sum (p_j - p_i) w, dummies
 //! left out of the pressure equation, the gradient d/n0 sum (p_j - p_min,i) x_ij/|x_ij|^2 w
 //! with p_min,i the smallest pressure around i.
 //!
