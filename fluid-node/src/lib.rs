@@ -3,6 +3,7 @@
 
 pub mod bench;
 pub mod cells;
+pub mod check;
 pub mod deflation;
 pub mod diagnostics;
 pub mod geometry;
@@ -16,9 +17,11 @@ pub mod particles;
 pub mod ppe;
 pub mod rigid;
 pub mod solver;
+pub mod speed;
 pub mod timestep;
 pub mod validation;
 
+pub use check::{check_scene, load_scene};
 pub use diagnostics::{StageTimes, StepDiagnostics};
 pub use particles::{Kind, Particles};
 pub use solver::{build, build_coupled, FluidError, FluidSolver, FluidState, SOLVER_NAMES};

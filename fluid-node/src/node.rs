@@ -70,7 +70,9 @@ fn start(args: &NodeArgs) -> Result<(), String> {
         node,
     } = NodeSetup::open(args)?;
     let mut alive = orphan_check();
-    let solver = match interface_of(&scene)
+    let solver = match crate::check_scene(&scene, &args.scene.display().to_string())
+        .map_err(|e| e.to_string())
+        .and_then(|()| interface_of(&scene))
         .and_then(|i| build_coupled(&scene.fluid, scene.time.dt, i).map_err(|e| e.to_string()))
     {
         Ok(s) => s,

@@ -142,7 +142,7 @@ pub fn build_coupled(
     section.validate("scene")?;
     if interface.is_none() {
         // A coupled fluid's step was checked with the scene, at the speed the membrane gives it.
-        section.validate_step("scene", dt)?;
+        crate::speed::validate_step(section, "scene", dt)?;
     }
     Ok(match section.solver.as_str() {
         "mps" => Box::new(Mps::new(Standard, section, interface)?),

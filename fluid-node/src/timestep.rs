@@ -2,7 +2,11 @@
 //! sub-steps chosen under them from the actual particle speed.
 
 use crate::solver::FluidError;
-use schemas::fluid_scene::VISCOUS_NUMBER;
+
+/// The explicit viscosity step is stable for `dt <= VISCOUS_NUMBER * rho * l0^2 / mu`
+/// (the MPS Laplacian's largest eigenvalue is at most 8/lambda and lambda >= l0^2, so any
+/// number up to 0.25 is stable; 0.2 keeps a margin).
+pub const VISCOUS_NUMBER: f64 = 0.2;
 
 /// The two limits on one step at the current state.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -22,7 +22,7 @@ box = [0.0, 0.4, 0.0, 0.3]
 /// Load, then check the fixed step the way the node does.
 fn load(text: &str) -> Result<Scene, SceneError> {
     let s = Scene::load("bad.toml", text, &[])?;
-    s.fluid.validate_step("bad.toml", s.time.dt)?;
+    fluid_node::check_scene(&s, "bad.toml")?;
     Ok(s)
 }
 

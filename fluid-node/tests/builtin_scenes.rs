@@ -10,10 +10,7 @@ fn builtin_fluid_scenes_load_and_step() {
         let path = format!("{}/../orchestrator/src/scenes/{name}.toml", env!("CARGO_MANIFEST_DIR"));
         let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
         let scene = Scene::load(&path, &text, &[]).unwrap_or_else(|e| panic!("{e}"));
-        scene
-            .fluid
-            .validate_step(&path, scene.time.dt)
-            .unwrap_or_else(|e| panic!("{e}"));
+        fluid_node::check_scene(&scene, &path).unwrap_or_else(|e| panic!("{e}"));
         let again =
             Scene::load("resolved.toml", &scene.to_toml(), &[]).unwrap_or_else(|e| panic!("{name} resolved: {e}"));
         assert_eq!(again, scene, "{name}: the resolved scene differs");

@@ -13,8 +13,7 @@
 //! constant speed: the liquid follows and stays sealed while nodes wet and dry.
 
 use fluid_node::node::interface_of;
-use fluid_node::{build_coupled, FluidSolver, Kind};
-use schemas::scene::Scene;
+use fluid_node::{build_coupled, load_scene, FluidSolver, Kind};
 
 const H: f64 = 0.3;
 const R: f64 = 0.5;
@@ -111,7 +110,7 @@ struct Settled {
 /// wet nodes are left out next to each contact line.
 fn run(solver: &str, eta0: &str, height: f64, gravity: [f64; 2], elements: usize, skip: usize) -> Settled {
     let text = scene(solver, eta0, gravity, elements, 0.025);
-    let scene = Scene::load("drop.toml", &text, &[]).unwrap_or_else(|e| panic!("{e}"));
+    let scene = load_scene("drop.toml", &text, &[]).unwrap_or_else(|e| panic!("{e}"));
     let mut spec = interface_of(&scene).unwrap().expect("coupled");
     // A dry node is exactly 0, as the membrane solver gives it (the formula leaves round-off).
     for e in spec.eta0.iter_mut().filter(|e| e.abs() < 1e-12) {
@@ -269,7 +268,7 @@ fn drop_with_near_vertical_edges_stays_sealed_and_has_hydrostatic_loads() {
 #[test]
 fn a_dry_membrane_on_the_floor_and_its_lids_leave_a_regular_boundary_lattice() {
     let text = scene("mps-hs-hl", &parabola(), [0.0, -1.0], 80, 0.025);
-    let scene = Scene::load("drop.toml", &text, &[]).unwrap_or_else(|e| panic!("{e}"));
+    let scene = load_scene("drop.toml", &text, &[]).unwrap_or_else(|e| panic!("{e}"));
     let spec = interface_of(&scene).unwrap().expect("coupled");
     let f = build_coupled(&scene.fluid, scene.time.dt, Some(spec)).unwrap_or_else(|e| panic!("{e}"));
     let (p, l0) = (f.particles(), f.spacing());
@@ -321,7 +320,7 @@ fn slide(solver: &str, eta0: &str, gravity: [f64; 2], elements: usize, shape: im
     const U: f64 = 0.1;
     const T: f64 = 3.0;
     let text = scene(solver, eta0, gravity, elements, 0.025);
-    let scene = Scene::load("drop.toml", &text, &[]).unwrap_or_else(|e| panic!("{e}"));
+    let scene = load_scene("drop.toml", &text, &[]).unwrap_or_else(|e| panic!("{e}"));
     let spec = interface_of(&scene).unwrap().expect("coupled");
     let mut f = build_coupled(&scene.fluid, scene.time.dt, Some(spec.clone())).unwrap_or_else(|e| panic!("{e}"));
     let dt = scene.time.dt;
@@ -413,7 +412,7 @@ fn liquid_follows_a_sliding_drop_with_near_vertical_edges_and_stays_sealed() {
 fn the_liquid_under_a_drop_membrane_has_the_membrane_volume() {
     for eta0 in [parabola(), steep()] {
         let text = scene("mps-hs-hl", &eta0, [0.0, -1.0], 160, 0.025);
-        let scene = Scene::load("drop.toml", &text, &[]).unwrap_or_else(|e| panic!("{e}"));
+        let scene = load_scene("drop.toml", &text, &[]).unwrap_or_else(|e| panic!("{e}"));
         let spec = interface_of(&scene).unwrap().expect("coupled");
         let hx = L / 160.0;
         let n = spec.eta0.len();

@@ -125,7 +125,7 @@ fn bench_plan(
     overrides: &[String],
     out: std::path::PathBuf,
 ) -> Result<crate::run::RunPlan, String> {
-    let scene = schemas::scene::Scene::load(source, text, overrides).map_err(|e| e.to_string())?;
+    let scene = fluid_node::load_scene(source, text, overrides).map_err(|e| e.to_string())?;
     Ok(crate::run::RunPlan {
         source: source.into(),
         label,
@@ -231,7 +231,7 @@ pub fn pump(
 ) -> Result<Outcome, String> {
     use crate::run::execute;
     let (source, text) = crate::scenes::resolve(scene)?;
-    let base = schemas::scene::Scene::load(&source, &text, &[]).map_err(|e| e.to_string())?;
+    let base = fluid_node::load_scene(&source, &text, &[]).map_err(|e| e.to_string())?;
     if base.fluid.flux_section.is_none() || base.output.period.is_none() {
         return Err(format!(
             "{source}: `cosim bench pump` needs fluid.flux_section and output.period in the scene"
@@ -377,7 +377,7 @@ fn slide(slope_deg: f64, alpha: f64) -> Result<(f64, f64, f64, f64, f64), String
         format!("membrane.surface.alpha={alpha}"),
         "time.t_end=4".to_string(),
     ];
-    let scene = schemas::scene::Scene::load(&source, &text, &overrides).map_err(|e| e.to_string())?;
+    let scene = fluid_node::load_scene(&source, &text, &overrides).map_err(|e| e.to_string())?;
     let mut m = membrane_node::model::Membrane::from_scene(&scene)?;
     let h = fluid_node::hydrostatic::Hydrostatic {
         rho: scene.fluid.rho,

@@ -182,7 +182,7 @@ fn main() -> ExitCode {
 /// which solvers are built in.
 fn load(arg: &str, overrides: &[String]) -> Result<(String, Scene), String> {
     let (source, text) = scenes::resolve(arg)?;
-    let scene = Scene::load(&source, &text, overrides).map_err(|e| e.to_string())?;
+    let scene = fluid_node::load_scene(&source, &text, overrides).map_err(|e| e.to_string())?;
     let m = &scene.membrane;
     if scene.has_fluid() && !fluid_node::SOLVER_NAMES.contains(&scene.fluid.solver.as_str()) {
         let e = SceneError {

@@ -28,7 +28,6 @@
 //! `max(ceil(r_e), ceil(r_e_density), ceil(r_e_laplacian - 1))` layers in all (4 for the
 //! defaults: the number density reaches 3.1 spacings).
 
-use crate::speed::SpeedModel;
 use crate::scene::{Check, SceneError};
 use serde::{Deserialize, Serialize};
 
@@ -44,11 +43,6 @@ pub const NEIGHBOUR_SKIN: f64 = 0.5;
 /// The default number-density radius (`fluid.r_e_density`), in spacings: MPS-Basic's
 /// (github.com/MPS-Basic/MPS-Basic, `radiusRatioForNumberDensity` of its examples).
 pub const DENSITY_RADIUS: f64 = 3.1;
-
-/// The explicit viscosity step is stable for `dt <= VISCOUS_NUMBER * rho * l0^2 / mu`
-/// (the MPS Laplacian's largest eigenvalue is at most 8/lambda and lambda >= l0^2, so any
-/// number up to 0.25 is stable; 0.2 keeps a margin).
-pub const VISCOUS_NUMBER: f64 = 0.2;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -375,17 +369,6 @@ pub fn locate_on_polyline(pts: &[[f64; 2]], p: [f64; 2]) -> Option<WallDistance>
     })
 }
 
-/// The time-step limits of a fluid, from an estimate of its largest speed.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StepLimits {
-    /// The speed estimate used.
-    pub speed: f64,
-    /// The Courant limit courant * l0 / speed (infinite for speed 0).
-    pub courant_dt: f64,
-    /// The viscous limit VISCOUS_NUMBER * rho * l0^2 / mu (infinite for mu = 0).
-    pub viscous_dt: f64,
-}
-
 impl FluidSection {
     /// Whether a fluid takes part.
     pub fn enabled(&self) -> bool {
@@ -441,99 +424,6 @@ impl FluidSection {
             }
         }
         out
-    }
-
-    /// The speed a fluid with a free surface may reach ([`crate::speed`]): the initial block
-    /// speed plus the smaller of free fall over its extent along gravity (down to the lowest
-    /// wall), sqrt(2 g H), and the viscous terminal speed across it, g D^2 / (8 nu).
-    pub fn fall_speed(&self) -> f64 {
-        let g = (self.gravity[0].powi(2) + self.gravity[1].powi(2)).sqrt();
-        let mut speed = crate::speed::block_speed(self);
-        if g > 0.0 && !self.blocks.is_empty() {
-            let down = [self.gravity[0] / g, self.gravity[1] / g];
-            let across = [-down[1], down[0]];
-            let corners = |b: &FluidBlock| [[b.x[0], b.y[0]], [b.x[1], b.y[0]], [b.x[0], b.y[1]], [b.x[1], b.y[1]]];
-            let proj = |p: [f64; 2], e: [f64; 2]| p[0] * e[0] + p[1] * e[1];
-            let (mut top, mut bottom) = (f64::INFINITY, f64::NEG_INFINITY);
-            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-            for b in &self.blocks {
-                for c in corners(b) {
-                    top = top.min(proj(c, down));
-                    bottom = bottom.max(proj(c, down));
-                    lo = lo.min(proj(c, across));
-                    hi = hi.max(proj(c, across));
-                }
-            }
-            for w in &self.walls {
-                for c in w.points() {
-                    bottom = bottom.max(proj(c, down));
-                }
-            }
-            let free_fall = (2.0 * g * (bottom - top)).sqrt();
-            let nu = self.mu / self.rho;
-            let terminal = if nu > 0.0 {
-                g * (hi - lo).powi(2) / (8.0 * nu)
-            } else {
-                f64::INFINITY
-            };
-            speed += free_fall.min(terminal);
-        }
-        speed
-    }
-
-    /// The time-step limits for a fluid whose largest speed is `speed`.
-    pub fn step_limits(&self, speed: f64) -> StepLimits {
-        let l0 = self.spacing;
-        StepLimits {
-            speed,
-            courant_dt: if speed > 0.0 {
-                self.courant * l0 / speed
-            } else {
-                f64::INFINITY
-            },
-            viscous_dt: if self.mu > 0.0 {
-                VISCOUS_NUMBER * self.rho * l0 * l0 / self.mu
-            } else {
-                f64::INFINITY
-            },
-        }
-    }
-
-    /// Check a fixed time step (`time.dt`, when `adaptive_dt` is false) of a fluid with a free
-    /// surface against the Courant and viscous limits. With `adaptive_dt` the solver picks
-    /// sub-steps and this passes.
-    pub fn validate_step(&self, file: &str, dt: f64) -> Result<(), SceneError> {
-        self.check_step(file, dt, self.fall_speed(), SpeedModel::Fall)
-    }
-
-    /// Check a fixed time step against the limits at the largest speed `speed`, estimated by
-    /// `model` (named in the message).
-    pub fn check_step(&self, file: &str, dt: f64, speed: f64, model: SpeedModel) -> Result<(), SceneError> {
-        let check = Check::new(file);
-        if !self.enabled() || self.adaptive_dt {
-            return Ok(());
-        }
-        let lim = self.step_limits(speed);
-        if dt > lim.courant_dt {
-            return check.fail("time.dt", format!(
-                "the fixed step {dt} breaks the fluid's Courant limit: dt * u / spacing = {:.3} > fluid.courant = {} \
-                 with u = {:.4} estimated as {}; the largest fixed dt that passes is {:.3e}, or set \
-                 fluid.adaptive_dt = true (sub-steps under the limit, sized by the speeds as they come)",
-                dt * lim.speed / self.spacing,
-                self.courant,
-                lim.speed,
-                model.describe(),
-                largest_passing(lim.courant_dt)
-            ));
-        }
-        if dt > lim.viscous_dt {
-            return check.fail("time.dt", format!(
-                "the fixed step {dt} breaks the fluid's viscous limit dt <= {VISCOUS_NUMBER} rho spacing^2 / mu; \
-                 the largest fixed dt that passes is {:.3e}, or set fluid.adaptive_dt = true",
-                largest_passing(lim.viscous_dt)
-            ));
-        }
-        Ok(())
     }
 
     /// Check the values the types cannot. Solver names are checked here too (the fluid
@@ -818,18 +708,6 @@ impl FluidSection {
             }
         }
         Ok(())
-    }
-}
-
-/// `limit` rounded down to four significant digits, so that the number a message prints is
-/// itself a step that passes.
-fn largest_passing(limit: f64) -> f64 {
-    let scale = 10f64.powi(limit.log10().floor() as i32 - 3);
-    let d = (limit / scale).floor() * scale;
-    if d <= limit {
-        d
-    } else {
-        limit
     }
 }
 

@@ -8,6 +8,5 @@ pub mod formula;
 pub mod node_loop;
 pub mod scene;
 pub mod services;
-pub mod speed;
 pub mod topics;
 pub mod wire;

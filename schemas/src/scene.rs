@@ -5,7 +5,6 @@
 
 use crate::fluid_scene::FluidSection;
 use crate::formula::Formula;
-use crate::speed::{self, SpeedModel};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -510,7 +509,6 @@ impl Scene {
         }
         if self.has_fluid() {
             self.fluid.validate(file)?;
-            self.validate_step(file)?;
         }
         if self.coupled() {
             self.validate_coupling(file)?;
@@ -617,23 +615,6 @@ impl Scene {
     /// is false, the default when coupled) and no droplet's surface that it could slide in.
     pub fn sealed(&self) -> bool {
         self.coupled() && !self.surface() && !self.fluid.free_surface.unwrap_or(false)
-    }
-
-    /// The fixed time step against the fluid's limits, at the speed this kind of fluid can
-    /// reach ([`crate::speed`]).
-    fn validate_step(&self, file: &str) -> Result<(), SceneError> {
-        let f = &self.fluid;
-        if !f.enabled() || f.adaptive_dt {
-            return Ok(());
-        }
-        let (speed, model) = if self.sealed() {
-            let speed = speed::sealed_speed(&self.membrane, f, self.time.t_end, self.time.dt)
-                .map_err(|(key, problem)| Check::new(file).error(&key, problem))?;
-            (speed, SpeedModel::SealedModes)
-        } else {
-            (f.fall_speed(), SpeedModel::Fall)
-        };
-        f.check_step(file, self.time.dt, speed, model)
     }
 
     /// Whether a membrane and a fluid are coupled.
@@ -987,53 +968,6 @@ mod tests {
                 assert_eq!(f.eval(&angle_args(0.5, 1.0)).unwrap(), 45.0, "{key} = {n}");
             }
         }
-    }
-
-    /// membrane-wave's pulse, A cos(kx) exp(-((t - t0)/tau)^2), leaves its mode moving at
-    /// (A / m) tau sqrt(pi) exp(-(omega tau)^2 / 4), m = sigma + rho / (k tanh kH); the layer's
-    /// surface moves at that over tanh kH. A sealed fluid under gravity moves no faster.
-    fn membrane_wave(overrides: &[&str]) -> Result<Scene, SceneError> {
-        let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../orchestrator/src/scenes/membrane-wave.toml"))
-            .unwrap();
-        let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-        Scene::load("membrane-wave.toml", &text, &o)
-    }
-
-    #[test]
-    fn a_sealed_fluid_moves_as_the_membrane_in_linear_theory() {
-        let s = membrane_wave(&[]).unwrap();
-        let (m, f) = (&s.membrane, &s.fluid);
-        let (k, h) = (2.0 * std::f64::consts::PI, 0.25);
-        let mass = m.sigma + f.rho / (k * (k * h).tanh());
-        let omega = (m.gamma * k * k / mass).sqrt();
-        let tau = 0.05f64;
-        let v = 0.4 / mass * tau * std::f64::consts::PI.sqrt() * (-(omega * tau).powi(2) / 4.0).exp();
-        let want = v / (k * h).tanh();
-        let got = speed::sealed_speed(m, f, s.time.t_end, s.time.dt).unwrap();
-        assert!((got / want - 1.0).abs() < 0.01, "estimate {got}, linear theory {want}");
-        // Gravity stiffens the mode (rho g): the speed falls a little, and free fall (2.2 m/s
-        // over the 0.25 deep layer) is no part of it.
-        let g = membrane_wave(&["fluid.gravity=[0, -9.81]"]).unwrap();
-        let got_g = speed::sealed_speed(&g.membrane, &g.fluid, g.time.t_end, g.time.dt).unwrap();
-        assert!(got_g < got && got_g > 0.8 * got, "{got_g} against {got}");
-        assert!(g.fluid.fall_speed() > 2.2);
-    }
-
-    #[test]
-    fn a_refused_step_names_the_largest_step_that_passes() {
-        let e = membrane_wave(&["membrane.force=\"40*cos(2*pi*x)*exp(-(((t-0.15)/0.05)^2))\""]).unwrap_err();
-        assert_eq!(e.key, "time.dt", "{e}");
-        assert!(e.problem.contains("fluid.adaptive_dt = true") && e.problem.contains("sealed"), "{e}");
-        let dt = e
-            .problem
-            .split("the largest fixed dt that passes is ")
-            .nth(1)
-            .and_then(|r| r.split([',', ' ']).next())
-            .unwrap_or_else(|| panic!("no dt in {e}"));
-        let force = "membrane.force=\"40*cos(2*pi*x)*exp(-(((t-0.15)/0.05)^2))\"";
-        let ok = membrane_wave(&[force, &format!("time.dt={dt}")]);
-        assert!(ok.is_ok(), "dt = {dt} from the message: {ok:?}");
-        assert!(dt.parse::<f64>().unwrap() > 3e-4, "{dt}");
     }
 
     #[test]

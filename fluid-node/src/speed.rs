@@ -1,10 +1,10 @@
-//! The fluid's largest speed as scene validation estimates it, for the Courant check of a
+//! The built-in fluid's largest speed as estimated before a run, for the Courant check of a
 //! fixed `time.dt`. An estimate, not a bound: the fluid node measures every sub-step's speed
 //! and stops a run that breaks the limit, naming the largest dt that would have passed.
 //!
 //! - A fluid with a free surface (alone, or a droplet's liquid) can fall: the initial speed
 //!   plus the smaller of free fall over its height, sqrt(2 g H), and the viscous terminal
-//!   speed across it, g D^2 / (8 nu) ([`FluidSection::fall_speed`]).
+//!   speed across it, g D^2 / (8 nu) ([`fall_speed`]).
 //! - A fluid sealed under a membrane cannot fall: gravity only sets its hydrostatic pressure,
 //!   and it moves as the membrane moves it. Linear theory of a membrane over a layer of depth
 //!   H (docs/coupling.md) makes each membrane mode k an oscillator with the fluid's added mass,
@@ -12,11 +12,12 @@
 //!   the membrane's initial velocity and its initial shape's departure from equilibrium, and
 //!   driven by the force's projection; the largest speed of its surface particles is the
 //!   mode's velocity over tanh kH (the horizontal flow that feeds it). The estimate is the
-//!   initial block speed plus the sum of the modes' largest speeds.
+//!   initial block speed plus the sum of the modes' largest speeds ([`sealed_speed`]).
 
-use crate::fluid_scene::FluidSection;
-use crate::formula::Formula;
-use crate::scene::{membrane_args, BoundaryKind, MembraneSection, MEMBRANE_FORMULA_VARS};
+use crate::timestep::{Limits, VISCOUS_NUMBER};
+use schemas::fluid_scene::{FluidBlock, FluidSection};
+use schemas::formula::Formula;
+use schemas::scene::{membrane_args, BoundaryKind, Check, MembraneSection, Scene, SceneError, MEMBRANE_FORMULA_VARS};
 use std::f64::consts::PI;
 
 /// Points at which the membrane's formulas are sampled for the modal estimate.
@@ -117,6 +118,110 @@ pub fn block_speed(f: &FluidSection) -> f64 {
         .iter()
         .map(|b| b.velocity[0].hypot(b.velocity[1]))
         .fold(0.0, f64::max)
+}
+
+/// The speed a fluid with a free surface may reach: the initial block speed plus the smaller
+/// of free fall over its extent along gravity (down to the lowest wall), sqrt(2 g H), and the
+/// viscous terminal speed across it, g D^2 / (8 nu).
+pub fn fall_speed(f: &FluidSection) -> f64 {
+    let g = (f.gravity[0].powi(2) + f.gravity[1].powi(2)).sqrt();
+    let mut speed = block_speed(f);
+    if g > 0.0 && !f.blocks.is_empty() {
+        let down = [f.gravity[0] / g, f.gravity[1] / g];
+        let across = [-down[1], down[0]];
+        let corners = |b: &FluidBlock| [[b.x[0], b.y[0]], [b.x[1], b.y[0]], [b.x[0], b.y[1]], [b.x[1], b.y[1]]];
+        let proj = |p: [f64; 2], e: [f64; 2]| p[0] * e[0] + p[1] * e[1];
+        let (mut top, mut bottom) = (f64::INFINITY, f64::NEG_INFINITY);
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for b in &f.blocks {
+            for c in corners(b) {
+                top = top.min(proj(c, down));
+                bottom = bottom.max(proj(c, down));
+                lo = lo.min(proj(c, across));
+                hi = hi.max(proj(c, across));
+            }
+        }
+        for w in &f.walls {
+            for c in w.points() {
+                bottom = bottom.max(proj(c, down));
+            }
+        }
+        let free_fall = (2.0 * g * (bottom - top)).sqrt();
+        let nu = f.mu / f.rho;
+        let terminal = if nu > 0.0 {
+            g * (hi - lo).powi(2) / (8.0 * nu)
+        } else {
+            f64::INFINITY
+        };
+        speed += free_fall.min(terminal);
+    }
+    speed
+}
+
+/// Check a fixed time step (`time.dt`, when `adaptive_dt` is false) of a fluid with a free
+/// surface against the Courant and viscous limits. With `adaptive_dt` the solver picks
+/// sub-steps and this passes.
+pub fn validate_step(f: &FluidSection, file: &str, dt: f64) -> Result<(), SceneError> {
+    check_step(f, file, dt, fall_speed(f), SpeedModel::Fall)
+}
+
+/// The scene's fixed time step against the fluid's limits, at the speed this kind of fluid
+/// can reach: sealed under the membrane, or with a free surface.
+pub fn validate_scene_step(scene: &Scene, file: &str) -> Result<(), SceneError> {
+    let f = &scene.fluid;
+    if !f.enabled() || f.adaptive_dt {
+        return Ok(());
+    }
+    let (speed, model) = if scene.sealed() {
+        let speed = sealed_speed(&scene.membrane, f, scene.time.t_end, scene.time.dt)
+            .map_err(|(key, problem)| Check::new(file).error(&key, problem))?;
+        (speed, SpeedModel::SealedModes)
+    } else {
+        (fall_speed(f), SpeedModel::Fall)
+    };
+    check_step(f, file, scene.time.dt, speed, model)
+}
+
+/// Check a fixed time step against the limits at the largest speed `speed`, estimated by
+/// `model` (named in the message).
+pub fn check_step(f: &FluidSection, file: &str, dt: f64, speed: f64, model: SpeedModel) -> Result<(), SceneError> {
+    let check = Check::new(file);
+    if !f.enabled() || f.adaptive_dt {
+        return Ok(());
+    }
+    let lim = Limits::new(f.spacing, f.rho, f.mu, f.courant, speed);
+    if dt > lim.courant_dt {
+        return check.fail("time.dt", format!(
+            "the fixed step {dt} breaks the fluid's Courant limit: dt * u / spacing = {:.3} > fluid.courant = {} \
+             with u = {:.4} estimated as {}; the largest fixed dt that passes is {:.3e}, or set \
+             fluid.adaptive_dt = true (sub-steps under the limit, sized by the speeds as they come)",
+            dt * speed / f.spacing,
+            f.courant,
+            speed,
+            model.describe(),
+            largest_passing(lim.courant_dt)
+        ));
+    }
+    if dt > lim.viscous_dt {
+        return check.fail("time.dt", format!(
+            "the fixed step {dt} breaks the fluid's viscous limit dt <= {VISCOUS_NUMBER} rho spacing^2 / mu; \
+             the largest fixed dt that passes is {:.3e}, or set fluid.adaptive_dt = true",
+            largest_passing(lim.viscous_dt)
+        ));
+    }
+    Ok(())
+}
+
+/// `limit` rounded down to four significant digits, so that the number a message prints is
+/// itself a step that passes.
+fn largest_passing(limit: f64) -> f64 {
+    let scale = 10f64.powi(limit.log10().floor() as i32 - 3);
+    let d = (limit / scale).floor() * scale;
+    if d <= limit {
+        d
+    } else {
+        limit
+    }
 }
 
 /// One membrane mode over the layer: an undamped oscillator.
@@ -298,5 +403,54 @@ mod tests {
             assert!((c[2] - 0.7).abs() < 1e-9, "{boundary:?}: {c:?}");
             assert!(c[0].abs() < 1e-9 && c[4].abs() < 1e-9, "{boundary:?}: {c:?}");
         }
+    }
+
+    /// membrane-wave's pulse, A cos(kx) exp(-((t - t0)/tau)^2), leaves its mode moving at
+    /// (A / m) tau sqrt(pi) exp(-(omega tau)^2 / 4), m = sigma + rho / (k tanh kH); the layer's
+    /// surface moves at that over tanh kH. A sealed fluid under gravity moves no faster.
+    fn membrane_wave(overrides: &[&str]) -> Result<Scene, SceneError> {
+        let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../orchestrator/src/scenes/membrane-wave.toml"))
+            .unwrap();
+        let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        let s = Scene::load("membrane-wave.toml", &text, &o)?;
+        crate::check_scene(&s, "membrane-wave.toml")?;
+        Ok(s)
+    }
+
+    #[test]
+    fn a_sealed_fluid_moves_as_the_membrane_in_linear_theory() {
+        let s = membrane_wave(&[]).unwrap();
+        let (m, f) = (&s.membrane, &s.fluid);
+        let (k, h) = (2.0 * std::f64::consts::PI, 0.25);
+        let mass = m.sigma + f.rho / (k * (k * h).tanh());
+        let omega = (m.gamma * k * k / mass).sqrt();
+        let tau = 0.05f64;
+        let v = 0.4 / mass * tau * std::f64::consts::PI.sqrt() * (-(omega * tau).powi(2) / 4.0).exp();
+        let want = v / (k * h).tanh();
+        let got = sealed_speed(m, f, s.time.t_end, s.time.dt).unwrap();
+        assert!((got / want - 1.0).abs() < 0.01, "estimate {got}, linear theory {want}");
+        // Gravity stiffens the mode (rho g): the speed falls a little, and free fall (2.2 m/s
+        // over the 0.25 deep layer) is no part of it.
+        let g = membrane_wave(&["fluid.gravity=[0, -9.81]"]).unwrap();
+        let got_g = sealed_speed(&g.membrane, &g.fluid, g.time.t_end, g.time.dt).unwrap();
+        assert!(got_g < got && got_g > 0.8 * got, "{got_g} against {got}");
+        assert!(fall_speed(&g.fluid) > 2.2);
+    }
+
+    #[test]
+    fn a_refused_step_names_the_largest_step_that_passes() {
+        let e = membrane_wave(&["membrane.force=\"40*cos(2*pi*x)*exp(-(((t-0.15)/0.05)^2))\""]).unwrap_err();
+        assert_eq!(e.key, "time.dt", "{e}");
+        assert!(e.problem.contains("fluid.adaptive_dt = true") && e.problem.contains("sealed"), "{e}");
+        let dt = e
+            .problem
+            .split("the largest fixed dt that passes is ")
+            .nth(1)
+            .and_then(|r| r.split([',', ' ']).next())
+            .unwrap_or_else(|| panic!("no dt in {e}"));
+        let force = "membrane.force=\"40*cos(2*pi*x)*exp(-(((t-0.15)/0.05)^2))\"";
+        let ok = membrane_wave(&[force, &format!("time.dt={dt}")]);
+        assert!(ok.is_ok(), "dt = {dt} from the message: {ok:?}");
+        assert!(dt.parse::<f64>().unwrap() > 3e-4, "{dt}");
     }
 }
