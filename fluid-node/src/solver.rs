@@ -140,6 +140,7 @@ pub fn build_coupled(
     use crate::mps::{Mps, Standard};
     use crate::mps_hs_hl::HsHl;
     section.validate("scene")?;
+    crate::check::check_fluid(section, "scene")?;
     if interface.is_none() {
         // A coupled fluid's step was checked with the scene, at the speed the membrane gives it.
         crate::speed::validate_step(section, "scene", dt)?;

@@ -14,6 +14,7 @@
 //!   mode's velocity over tanh kH (the horizontal flow that feeds it). The estimate is the
 //!   initial block speed plus the sum of the modes' largest speeds ([`sealed_speed`]).
 
+use crate::geometry::lattice::block_points;
 use crate::timestep::{Limits, VISCOUS_NUMBER};
 use schemas::fluid_scene::{FluidBlock, FluidSection};
 use schemas::formula::Formula;
@@ -356,7 +357,7 @@ fn layer_depth(f: &FluidSection, basis: &Basis, shape: &[f64]) -> f64 {
         .blocks
         .iter()
         .map(|b| {
-            let pts = f.block_points(b);
+            let pts = block_points(f, b);
             match b.under_membrane {
                 true => pts.iter().filter(|p| p[1] < top(p[0])).count(),
                 false => pts.len(),

@@ -273,20 +273,6 @@ impl Default for FluidSection {
     }
 }
 
-/// Where a point lies relative to one wall polyline.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct WallDistance {
-    /// Distance to the polyline.
-    pub distance: f64,
-    /// On the solid (right-hand) side.
-    pub solid: bool,
-    /// The nearest point is an open end of the polyline and the point lies beyond it.
-    pub beyond_end: bool,
-    /// Unit vector from the point towards its nearest point on the polyline (for a point on
-    /// the solid side: the wall normal pointing into the fluid).
-    pub toward: [f64; 2],
-}
-
 impl WallSpec {
     /// The wall as a polyline with the solid on its right (a box walks down its left wall,
     /// along the floor and up its right wall).
@@ -297,76 +283,6 @@ impl WallSpec {
             (None, None) => Vec::new(),
         }
     }
-
-    /// Distance and side of a point relative to this wall (None for an empty wall).
-    pub fn locate(&self, p: [f64; 2]) -> Option<WallDistance> {
-        locate_on_polyline(&self.points(), p)
-    }
-}
-
-/// Nearest-segment distance and side of `p` relative to the polyline `pts` (solid on the
-/// right). At an inner vertex the side follows the sum of the two segments' normals; at an
-/// open end, the end segment's line extended.
-pub fn locate_on_polyline(pts: &[[f64; 2]], p: [f64; 2]) -> Option<WallDistance> {
-    if pts.len() < 2 {
-        return None;
-    }
-    let nseg = pts.len() - 1;
-    // (distance^2, segment, t clamped, t raw)
-    let mut best: Option<(f64, usize, f64, f64)> = None;
-    for s in 0..nseg {
-        let (a, b) = (pts[s], pts[s + 1]);
-        let d = [b[0] - a[0], b[1] - a[1]];
-        let len2 = d[0] * d[0] + d[1] * d[1];
-        if len2 <= 0.0 {
-            continue;
-        }
-        let t_raw = ((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / len2;
-        let t = t_raw.clamp(0.0, 1.0);
-        let q = [a[0] + t * d[0] - p[0], a[1] + t * d[1] - p[1]];
-        let dist2 = q[0] * q[0] + q[1] * q[1];
-        if best.is_none_or(|(b2, ..)| dist2 < b2) {
-            best = Some((dist2, s, t, t_raw));
-        }
-    }
-    let (dist2, s, t, t_raw) = best?;
-    let normal = |s: usize| {
-        let (a, b) = (pts[s], pts[s + 1]);
-        let d = [b[0] - a[0], b[1] - a[1]];
-        let l = (d[0] * d[0] + d[1] * d[1]).sqrt();
-        [d[1] / l, -d[0] / l]
-    };
-    let (foot, n, beyond_end) = if t <= 0.0 && s > 0 {
-        let (n0, n1) = (normal(s - 1), normal(s));
-        (pts[s], [n0[0] + n1[0], n0[1] + n1[1]], false)
-    } else if t >= 1.0 && s + 1 < nseg {
-        let (n0, n1) = (normal(s), normal(s + 1));
-        (pts[s + 1], [n0[0] + n1[0], n0[1] + n1[1]], false)
-    } else {
-        let (a, b) = (pts[s], pts[s + 1]);
-        let foot = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
-        (foot, normal(s), !(0.0..=1.0).contains(&t_raw))
-    };
-    // The side test uses the segment's line through its start for points beyond an open end.
-    let rel = if beyond_end {
-        [p[0] - pts[s][0], p[1] - pts[s][1]]
-    } else {
-        [p[0] - foot[0], p[1] - foot[1]]
-    };
-    let solid = rel[0] * n[0] + rel[1] * n[1] > 0.0;
-    let distance = dist2.sqrt();
-    let toward = if distance > 0.0 {
-        [(foot[0] - p[0]) / distance, (foot[1] - p[1]) / distance]
-    } else {
-        let l = n[0].hypot(n[1]);
-        [-n[0] / l, -n[1] / l]
-    };
-    Some(WallDistance {
-        distance,
-        solid,
-        beyond_end,
-        toward,
-    })
 }
 
 impl FluidSection {
@@ -388,46 +304,9 @@ impl FluidSection {
         self.r_e.max(self.r_e_laplacian).max(self.r_e_density) + NEIGHBOUR_SKIN
     }
 
-    /// The origin of the particle lattice (see the module documentation).
-    pub fn lattice_origin(&self) -> [f64; 2] {
-        let mut o = self
-            .walls
-            .iter()
-            .find_map(|w| match (&w.tank, &w.polyline) {
-                (Some([x0, _, y0, _]), _) => Some([*x0, *y0]),
-                (None, Some(p)) => p.first().copied(),
-                _ => None,
-            })
-            .or_else(|| self.blocks.first().map(|b| [b.x[0], b.y[0]]))
-            .unwrap_or([0.0, 0.0]);
-        if let Some([x0, _]) = self.periodic_x {
-            o[0] = x0;
-        }
-        o
-    }
-
-    /// Lattice centres of block `b` (not wrapped), row by row from the bottom.
-    pub fn block_points(&self, b: &FluidBlock) -> Vec<[f64; 2]> {
-        let l0 = self.spacing;
-        let o = self.lattice_origin();
-        let range = |lo: f64, hi: f64, o: f64| {
-            let i0 = ((lo - o) / l0 - 0.5).ceil() as i64;
-            let i1 = ((hi - o) / l0 - 0.5).ceil() as i64; // exclusive
-            (i0, i1)
-        };
-        let (i0, i1) = range(b.x[0], b.x[1], o[0]);
-        let (j0, j1) = range(b.y[0], b.y[1], o[1]);
-        let mut out = Vec::with_capacity(((i1 - i0).max(0) * (j1 - j0).max(0)) as usize);
-        for j in j0..j1 {
-            for i in i0..i1 {
-                out.push([o[0] + (i as f64 + 0.5) * l0, o[1] + (j as f64 + 0.5) * l0]);
-            }
-        }
-        out
-    }
-
     /// Check the values the types cannot. Solver names are checked here too (the fluid
-    /// solvers are a fixed set, [`FLUID_SOLVERS`]).
+    /// solvers are a fixed set, [`FLUID_SOLVERS`]). Where the particles start and the fixed
+    /// step's limits are the fluid solver's to check (`fluid_node::check_scene`).
     pub fn validate(&self, file: &str) -> Result<(), SceneError> {
         let check = Check::new(file);
         if !self.enabled() {
@@ -658,55 +537,6 @@ impl FluidSection {
                 }
             }
         }
-
-        // Every fluid lattice point: inside the periodic range, and on the fluid side of the
-        // walls, at least half a spacing from each wall line.
-        for (i, b) in self.blocks.iter().enumerate() {
-            let key = format!("fluid.blocks[{i}]");
-            for p in self.block_points(b) {
-                if let Some([x0, x1]) = self.periodic_x {
-                    if p[0] < x0 || p[0] >= x1 {
-                        return check.fail(
-                            &key,
-                            format!(
-                                "has fluid at x = {:.6}, outside the periodic range fluid.periodic_x = [{x0}, {x1})",
-                                p[0]
-                            ),
-                        );
-                    }
-                }
-                let mut nearest: Option<(usize, WallDistance)> = None;
-                for (k, w) in walls.iter().enumerate() {
-                    if let Some(d) = locate_on_polyline(w, p) {
-                        if nearest.is_none_or(|(_, n)| d.distance < n.distance) {
-                            nearest = Some((k, d));
-                        }
-                    }
-                }
-                if let Some((k, d)) = nearest {
-                    if d.solid {
-                        return check.fail(
-                            &key,
-                            format!(
-                                "has fluid at ({:.6}, {:.6}), outside fluid.walls[{k}] (on its solid side)",
-                                p[0], p[1]
-                            ),
-                        );
-                    }
-                    if d.distance < 0.5 * l0 * (1.0 - 1e-6) {
-                        return check.fail(
-                            &key,
-                            format!(
-                                "has fluid at ({:.6}, {:.6}), {:.3} spacings from fluid.walls[{k}]; fluid must start at least half a spacing from a wall",
-                                p[0],
-                                p[1],
-                                d.distance / l0
-                            ),
-                        );
-                    }
-                }
-            }
-        }
         Ok(())
     }
 }
@@ -763,23 +593,5 @@ box = [0.0, 0.4, 0.0, 0.3]
         let e = load(&with("marked_x = -0.1")).unwrap_err();
         assert_eq!(e.key, "fluid.marked_x", "{e}");
         assert!(load(&with("flux_section = 0.3")).is_ok());
-    }
-
-    #[test]
-    fn polyline_sides() {
-        // Floor walked in +x: the solid is below.
-        let floor = [[0.0, 0.0], [1.0, 0.0]];
-        let below = locate_on_polyline(&floor, [0.5, -0.1]).unwrap();
-        assert!(below.solid && !below.beyond_end && (below.distance - 0.1).abs() < 1e-12);
-        assert!(!locate_on_polyline(&floor, [0.5, 0.1]).unwrap().solid);
-        assert!(locate_on_polyline(&floor, [1.5, 0.1]).unwrap().beyond_end);
-        // Box corner: outside the tank is solid, inside is not.
-        let tank = WallSpec {
-            tank: Some([0.0, 1.0, 0.0, 1.0]),
-            polyline: None,
-        };
-        assert!(tank.locate([-0.05, -0.05]).unwrap().solid);
-        assert!(!tank.locate([0.05, 0.05]).unwrap().solid);
-        assert!(tank.locate([1.05, 0.5]).unwrap().solid);
     }
 }

@@ -408,7 +408,8 @@ impl Scene {
     }
 
     /// Check values the types cannot: signs, ranges, formulas. Solver names are checked by the
-    /// orchestrator, which knows the built-in solvers.
+    /// orchestrator, which knows the built-in solvers; where the fluid's particles start and
+    /// its time step by the fluid solver (`fluid_node::check_scene`).
     pub fn validate(&self, file: &str) -> Result<(), SceneError> {
         let check = Check::new(file);
         check.positive("time.dt", self.time.dt)?;
@@ -623,7 +624,7 @@ impl Scene {
     }
 
     /// What a coupled scene needs beyond each section on its own: a coupling that can
-    /// converge, and a fluid that fits under the membrane.
+    /// converge, and a fluid section that fits the membrane (its columns, ends and valves).
     fn validate_coupling(&self, file: &str) -> Result<(), SceneError> {
         let check = Check::new(file);
         let c = &self.coupling;
@@ -651,17 +652,6 @@ impl Scene {
                     "must divide membrane.length = {} (the membrane's particles stand in columns one spacing \
                      wide), got {} ({columns:.4} columns)",
                     m.length, f.spacing
-                ),
-            );
-        }
-        let o = f.lattice_origin();
-        let offset = o[0] / f.spacing;
-        if (offset - offset.round()).abs() > 1e-6 {
-            return check.fail(
-                "fluid.walls",
-                format!(
-                    "the particle lattice must have a line at x = 0, where the membrane starts; its origin is at x = {}",
-                    o[0]
                 ),
             );
         }
@@ -718,51 +708,6 @@ impl Scene {
                         format!("the rod reaches down to {}, below the floor {floor}", top - v.length),
                     );
                 }
-            }
-        }
-        for (i, b) in f.blocks.iter().enumerate() {
-            let mut under = 0usize;
-            for p in f.block_points(b) {
-                let x = match m.boundary {
-                    BoundaryKind::Periodic => p[0].rem_euclid(m.length),
-                    BoundaryKind::Fixed if (0.0..=m.length).contains(&p[0]) => p[0],
-                    BoundaryKind::Fixed => {
-                        return check.fail(
-                            &format!("fluid.blocks[{i}]"),
-                            format!(
-                                "has a particle at x = {:.6}, outside the membrane's span [0, {}]: a coupled fluid \
-                                 lies under the membrane",
-                                p[0], m.length
-                            ),
-                        )
-                    }
-                };
-                let top = eta0.eval(&membrane_args(x, 0.0, m.length)).unwrap_or(f64::NAN);
-                if b.under_membrane {
-                    // The fluid node keeps only the points under eta0 (see FluidBlock).
-                    under += (p[1] < top) as usize;
-                    continue;
-                }
-                if top.is_nan() || p[1] + 0.5 * f.spacing > top + 1e-9 * f.spacing {
-                    return check.fail(
-                        &format!("fluid.blocks[{i}]"),
-                        format!(
-                            "reaches above the membrane: the particle at ({:.6}, {:.6}) is not half a spacing below \
-                             eta0 = {top:.6}",
-                            p[0], p[1]
-                        ),
-                    );
-                }
-            }
-            if b.under_membrane && under == 0 {
-                return check.fail(
-                    &format!("fluid.blocks[{i}]"),
-                    format!(
-                        "has under_membrane = true, and no lattice point of its box x = {:?}, y = {:?} lies under \
-                         membrane.eta0 (`{}`): it would hold no fluid",
-                        b.x, b.y, m.eta0
-                    ),
-                );
             }
         }
         Ok(())

@@ -1,9 +1,14 @@
 //! The initial particles of a scene: fluid blocks on the lattice, then wall and dummy layers
 //! along the walls (boxes and polylines), wrapped into a periodic x.
 
+pub mod lattice;
+pub mod walls;
+
 use crate::cells::Domain;
 use crate::particles::{Kind, Particles};
-use schemas::fluid_scene::{locate_on_polyline, FluidSection};
+use lattice::{block_points, lattice_origin};
+use schemas::fluid_scene::FluidSection;
+use walls::locate_on_polyline;
 use std::collections::{BTreeMap, BTreeSet};
 
 /// A boundary lattice point: kind, wall normal (into the fluid), depth behind the wall.
@@ -36,8 +41,7 @@ fn under_membrane(
     let area: f64 = (0..samples)
         .map(|k| (eta(b.x[0] + (k as f64 + 0.5) * dx).clamp(b.y[0], b.y[1]) - b.y[0]) * dx)
         .sum();
-    let mut under: Vec<([f64; 2], f64)> = section
-        .block_points(b)
+    let mut under: Vec<([f64; 2], f64)> = block_points(section, b)
         .into_iter()
         .map(|p| (p, eta(p[0]) - p[1]))
         .filter(|&(_, depth)| depth > 0.0)
@@ -63,7 +67,7 @@ fn under_membrane(
 /// centre lies under it); such blocks hold nothing without one.
 pub fn build(section: &FluidSection, ceiling: Option<&dyn Fn(f64) -> f64>) -> Geometry {
     let l0 = section.spacing;
-    let o = section.lattice_origin();
+    let o = lattice_origin(section);
     let domain = Domain {
         periodic_x: section.periodic_x,
     };
@@ -79,7 +83,7 @@ pub fn build(section: &FluidSection, ceiling: Option<&dyn Fn(f64) -> f64>) -> Ge
     let mut fluid_cells = BTreeSet::new();
     for b in &section.blocks {
         let points = match (b.under_membrane, ceiling) {
-            (false, _) => section.block_points(b),
+            (false, _) => block_points(section, b),
             (true, None) => Vec::new(),
             (true, Some(eta)) => under_membrane(section, b, eta),
         };
