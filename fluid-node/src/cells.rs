@@ -3,6 +3,9 @@
 
 use rayon::prelude::*;
 
+/// The particle search radius is the largest kernel radius plus this skin, in spacings.
+pub const NEIGHBOUR_SKIN: f64 = 0.5;
+
 /// Particles handled per parallel task; fixed, so the work split never depends on threads.
 pub const CHUNK: usize = 512;
 

@@ -3,6 +3,7 @@
 //! whether a fixed `time.dt` keeps them under the Courant and viscous limits
 //! ([`crate::speed`]). Errors name the file and the key, as the format's do.
 
+use crate::cells::NEIGHBOUR_SKIN;
 use crate::geometry::lattice::{block_points, lattice_origin};
 use crate::geometry::walls::{locate_on_polyline, WallDistance};
 use schemas::fluid_scene::FluidSection;
@@ -32,14 +33,27 @@ pub fn load_scene(file: &str, text: &str, overrides: &[String]) -> Result<Scene,
     Ok(scene)
 }
 
-/// Every fluid lattice point of the section lies inside the periodic range, and on the fluid
-/// side of the walls, at least half a spacing from each wall line.
+/// The section's particles have room: a periodic range of at least three neighbour-search
+/// radii, and every fluid lattice point inside the periodic range, and on the fluid side of
+/// the walls, at least half a spacing from each wall line.
 pub fn check_fluid(f: &FluidSection, file: &str) -> Result<(), SceneError> {
     if !f.enabled() {
         return Ok(());
     }
     let check = Check::new(file);
     let l0 = f.spacing;
+    if let Some([x0, x1]) = f.periodic_x {
+        let cells = (x1 - x0) / l0;
+        let need = 3.0 * search_radius(f);
+        if cells < need - 1e-9 {
+            return check.fail(
+                "fluid.periodic_x",
+                format!(
+                    "the period is {cells:.1} spacings; it must be at least {need} (three particle search radii)"
+                ),
+            );
+        }
+    }
     let walls: Vec<Vec<[f64; 2]>> = f.walls.iter().map(|w| w.points()).collect();
     // Every fluid lattice point: inside the periodic range, and on the fluid side of the
     // walls, at least half a spacing from each wall line.
@@ -90,6 +104,11 @@ pub fn check_fluid(f: &FluidSection, file: &str) -> Result<(), SceneError> {
         }
     }
     Ok(())
+}
+
+/// The particle search radius in spacings (largest kernel radius plus the skin).
+fn search_radius(f: &FluidSection) -> f64 {
+    f.r_e.max(f.r_e_laplacian).max(f.r_e_density) + NEIGHBOUR_SKIN
 }
 
 /// A coupled fluid's lattice has a line at x = 0, where the membrane starts, and each block's

@@ -48,7 +48,7 @@
 //! left out of the pressure equation, the gradient d/n0 sum (p_j - p_min,i) x_ij/|x_ij|^2 w
 //! with p_min,i the smallest pressure around i.
 
-use crate::cells::{Domain, Neighbours, SearchError, CHUNK};
+use crate::cells::{Domain, Neighbours, SearchError, CHUNK, NEIGHBOUR_SKIN};
 use crate::diagnostics::{StageTimes, StepDiagnostics};
 use crate::geometry;
 use crate::interface::{InterfaceSpec, MembraneBoundary, Placed};
@@ -59,7 +59,7 @@ use crate::rigid::Valve;
 use crate::solver::{FluidError, FluidSolver, FluidState};
 use crate::timestep::{adaptive_substep, check_fixed, Fastest, Limits};
 use rayon::prelude::*;
-use schemas::fluid_scene::{FluidSection, NEIGHBOUR_SKIN};
+use schemas::fluid_scene::FluidSection;
 use std::time::Instant;
 
 const D: f64 = 2.0;

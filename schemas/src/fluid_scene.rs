@@ -37,9 +37,6 @@ pub const FLUID_SOLVERS: &[&str] = &["mps", "mps-hs-hl"];
 /// The most particles a scene may ask for (fluid and boundary, estimated before any is made).
 pub const MAX_PARTICLES: usize = 5_000_000;
 
-/// The particle search radius is the largest kernel radius plus this skin, in spacings.
-pub const NEIGHBOUR_SKIN: f64 = 0.5;
-
 /// The default number-density radius (`fluid.r_e_density`), in spacings: MPS-Basic's
 /// (github.com/MPS-Basic/MPS-Basic, `radiusRatioForNumberDensity` of its examples).
 pub const DENSITY_RADIUS: f64 = 3.1;
@@ -299,11 +296,6 @@ impl FluidSection {
             .max(need(self.r_e_laplacian - 1.0))
     }
 
-    /// The particle search radius in spacings (largest kernel radius plus the skin).
-    pub fn search_radius(&self) -> f64 {
-        self.r_e.max(self.r_e_laplacian).max(self.r_e_density) + NEIGHBOUR_SKIN
-    }
-
     /// Check the values the types cannot. Solver names are checked here too (the fluid
     /// solvers are a fixed set, [`FLUID_SOLVERS`]). Where the particles start and the fixed
     /// step's limits are the fluid solver's to check (`fluid_node::check_scene`).
@@ -413,15 +405,6 @@ impl FluidSection {
                     format!(
                         "the period {} must be a whole number of spacings ({l0}); it is {cells:.4} spacings",
                         x1 - x0
-                    ),
-                );
-            }
-            let need = 3.0 * self.search_radius();
-            if cells < need - 1e-9 {
-                return check.fail(
-                    "fluid.periodic_x",
-                    format!(
-                        "the period is {cells:.1} spacings; it must be at least {need} (three particle search radii)"
                     ),
                 );
             }
