@@ -48,9 +48,7 @@ pub fn check_fluid(f: &FluidSection, file: &str) -> Result<(), SceneError> {
         if cells < need - 1e-9 {
             return check.fail(
                 "fluid.periodic_x",
-                format!(
-                    "the period is {cells:.1} spacings; it must be at least {need} (three particle search radii)"
-                ),
+                format!("the period is {cells:.1} spacings; it must be at least {need} (three particle search radii)"),
             );
         }
     }
