@@ -178,8 +178,8 @@ fn main() -> ExitCode {
     }
 }
 
-/// Resolve, parse, override and validate a scene, including what only the orchestrator knows:
-/// which solvers are built in.
+/// Resolve, parse, override and validate a scene (its format, and what the built-in fluid
+/// solver needs of it), including what only the orchestrator knows: which solvers are built in.
 fn load(arg: &str, overrides: &[String]) -> Result<(String, Scene), String> {
     let (source, text) = scenes::resolve(arg)?;
     let scene = fluid_node::load_scene(&source, &text, overrides).map_err(|e| e.to_string())?;
