@@ -413,9 +413,7 @@ mod tests {
         let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../orchestrator/src/scenes/membrane-wave.toml"))
             .unwrap();
         let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-        let s = Scene::load("membrane-wave.toml", &text, &o)?;
-        crate::check_scene(&s, "membrane-wave.toml")?;
-        Ok(s)
+        crate::load_scene("membrane-wave.toml", &text, &o)
     }
 
     #[test]

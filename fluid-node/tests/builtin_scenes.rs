@@ -12,7 +12,7 @@ fn builtin_fluid_scenes_load_and_step() {
         let scene = Scene::load(&path, &text, &[]).unwrap_or_else(|e| panic!("{e}"));
         fluid_node::check_scene(&scene, &path).unwrap_or_else(|e| panic!("{e}"));
         let again =
-            Scene::load("resolved.toml", &scene.to_toml(), &[]).unwrap_or_else(|e| panic!("{name} resolved: {e}"));
+            fluid_node::load_scene("resolved.toml", &scene.to_toml(), &[]).unwrap_or_else(|e| panic!("{name} resolved: {e}"));
         assert_eq!(again, scene, "{name}: the resolved scene differs");
         let mut f = build(&scene.fluid, scene.time.dt).unwrap_or_else(|e| panic!("{name}: {e}"));
         let d = f.step(scene.time.dt).unwrap_or_else(|e| panic!("{name}: {e}"));
