@@ -3,6 +3,7 @@
 
 pub mod bench;
 pub mod cells;
+pub mod check;
 pub mod diagnostics;
 pub mod geometry;
 pub mod hydrostatic;
@@ -14,9 +15,11 @@ pub mod particles;
 pub mod pressure;
 pub mod rigid;
 pub mod solver;
+pub mod speed;
 pub mod timestep;
 pub mod validation;
 
+pub use check::{check_scene, load_scene};
 pub use diagnostics::{StageTimes, StepDiagnostics};
 pub use particles::{Kind, Particles};
 pub use solver::{build, build_coupled, FluidError, FluidSolver, FluidState, SOLVER_NAMES};

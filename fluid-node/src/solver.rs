@@ -134,9 +134,10 @@ pub fn build_coupled(
     use crate::mps::{Mps, Standard};
     use crate::mps::HsHl;
     section.validate("scene")?;
+    crate::check::check_fluid(section, "scene")?;
     if interface.is_none() {
         // A coupled fluid's step was checked with the scene, at the speed the membrane gives it.
-        section.validate_step("scene", dt)?;
+        crate::speed::validate_step(section, "scene", dt)?;
     }
     Ok(match section.solver.as_str() {
         "mps" => Box::new(Mps::new(Standard, section, interface)?),

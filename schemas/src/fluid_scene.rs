@@ -28,7 +28,6 @@
 //! `max(ceil(r_e), ceil(r_e_density), ceil(r_e_laplacian - 1))` layers in all (4 for the
 //! defaults: the number density reaches 3.1 spacings).
 
-use crate::speed::SpeedModel;
 use crate::scene::{Check, SceneError};
 use serde::{Deserialize, Serialize};
 
@@ -38,17 +37,9 @@ pub const FLUID_SOLVERS: &[&str] = &["mps", "mps-hs-hl"];
 /// The most particles a scene may ask for (fluid and boundary, estimated before any is made).
 pub const MAX_PARTICLES: usize = 5_000_000;
 
-/// The particle search radius is the largest kernel radius plus this skin, in spacings.
-pub const NEIGHBOUR_SKIN: f64 = 0.5;
-
 /// The default number-density radius (`fluid.r_e_density`), in spacings: MPS-Basic's
 /// (github.com/MPS-Basic/MPS-Basic, `radiusRatioForNumberDensity` of its examples).
 pub const DENSITY_RADIUS: f64 = 3.1;
-
-/// The explicit viscosity step is stable for `dt <= VISCOUS_NUMBER * rho * l0^2 / mu`
-/// (the MPS Laplacian's largest eigenvalue is at most 8/lambda and lambda >= l0^2, so any
-/// number up to 0.25 is stable; 0.2 keeps a margin).
-pub const VISCOUS_NUMBER: f64 = 0.2;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -279,20 +270,6 @@ impl Default for FluidSection {
     }
 }
 
-/// Where a point lies relative to one wall polyline.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct WallDistance {
-    /// Distance to the polyline.
-    pub distance: f64,
-    /// On the solid (right-hand) side.
-    pub solid: bool,
-    /// The nearest point is an open end of the polyline and the point lies beyond it.
-    pub beyond_end: bool,
-    /// Unit vector from the point towards its nearest point on the polyline (for a point on
-    /// the solid side: the wall normal pointing into the fluid).
-    pub toward: [f64; 2],
-}
-
 impl WallSpec {
     /// The wall as a polyline with the solid on its right (a box walks down its left wall,
     /// along the floor and up its right wall).
@@ -303,87 +280,6 @@ impl WallSpec {
             (None, None) => Vec::new(),
         }
     }
-
-    /// Distance and side of a point relative to this wall (None for an empty wall).
-    pub fn locate(&self, p: [f64; 2]) -> Option<WallDistance> {
-        locate_on_polyline(&self.points(), p)
-    }
-}
-
-/// Nearest-segment distance and side of `p` relative to the polyline `pts` (solid on the
-/// right). At an inner vertex the side follows the sum of the two segments' normals; at an
-/// open end, the end segment's line extended.
-pub fn locate_on_polyline(pts: &[[f64; 2]], p: [f64; 2]) -> Option<WallDistance> {
-    if pts.len() < 2 {
-        return None;
-    }
-    let nseg = pts.len() - 1;
-    // (distance^2, segment, t clamped, t raw)
-    let mut best: Option<(f64, usize, f64, f64)> = None;
-    for s in 0..nseg {
-        let (a, b) = (pts[s], pts[s + 1]);
-        let d = [b[0] - a[0], b[1] - a[1]];
-        let len2 = d[0] * d[0] + d[1] * d[1];
-        if len2 <= 0.0 {
-            continue;
-        }
-        let t_raw = ((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / len2;
-        let t = t_raw.clamp(0.0, 1.0);
-        let q = [a[0] + t * d[0] - p[0], a[1] + t * d[1] - p[1]];
-        let dist2 = q[0] * q[0] + q[1] * q[1];
-        if best.is_none_or(|(b2, ..)| dist2 < b2) {
-            best = Some((dist2, s, t, t_raw));
-        }
-    }
-    let (dist2, s, t, t_raw) = best?;
-    let normal = |s: usize| {
-        let (a, b) = (pts[s], pts[s + 1]);
-        let d = [b[0] - a[0], b[1] - a[1]];
-        let l = (d[0] * d[0] + d[1] * d[1]).sqrt();
-        [d[1] / l, -d[0] / l]
-    };
-    let (foot, n, beyond_end) = if t <= 0.0 && s > 0 {
-        let (n0, n1) = (normal(s - 1), normal(s));
-        (pts[s], [n0[0] + n1[0], n0[1] + n1[1]], false)
-    } else if t >= 1.0 && s + 1 < nseg {
-        let (n0, n1) = (normal(s), normal(s + 1));
-        (pts[s + 1], [n0[0] + n1[0], n0[1] + n1[1]], false)
-    } else {
-        let (a, b) = (pts[s], pts[s + 1]);
-        let foot = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
-        (foot, normal(s), !(0.0..=1.0).contains(&t_raw))
-    };
-    // The side test uses the segment's line through its start for points beyond an open end.
-    let rel = if beyond_end {
-        [p[0] - pts[s][0], p[1] - pts[s][1]]
-    } else {
-        [p[0] - foot[0], p[1] - foot[1]]
-    };
-    let solid = rel[0] * n[0] + rel[1] * n[1] > 0.0;
-    let distance = dist2.sqrt();
-    let toward = if distance > 0.0 {
-        [(foot[0] - p[0]) / distance, (foot[1] - p[1]) / distance]
-    } else {
-        let l = n[0].hypot(n[1]);
-        [-n[0] / l, -n[1] / l]
-    };
-    Some(WallDistance {
-        distance,
-        solid,
-        beyond_end,
-        toward,
-    })
-}
-
-/// The time-step limits of a fluid, from an estimate of its largest speed.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StepLimits {
-    /// The speed estimate used.
-    pub speed: f64,
-    /// The Courant limit courant * l0 / speed (infinite for speed 0).
-    pub courant_dt: f64,
-    /// The viscous limit VISCOUS_NUMBER * rho * l0^2 / mu (infinite for mu = 0).
-    pub viscous_dt: f64,
 }
 
 impl FluidSection {
@@ -400,144 +296,9 @@ impl FluidSection {
             .max(need(self.r_e_laplacian - 1.0))
     }
 
-    /// The particle search radius in spacings (largest kernel radius plus the skin).
-    pub fn search_radius(&self) -> f64 {
-        self.r_e.max(self.r_e_laplacian).max(self.r_e_density) + NEIGHBOUR_SKIN
-    }
-
-    /// The origin of the particle lattice (see the module documentation).
-    pub fn lattice_origin(&self) -> [f64; 2] {
-        let mut o = self
-            .walls
-            .iter()
-            .find_map(|w| match (&w.tank, &w.polyline) {
-                (Some([x0, _, y0, _]), _) => Some([*x0, *y0]),
-                (None, Some(p)) => p.first().copied(),
-                _ => None,
-            })
-            .or_else(|| self.blocks.first().map(|b| [b.x[0], b.y[0]]))
-            .unwrap_or([0.0, 0.0]);
-        if let Some([x0, _]) = self.periodic_x {
-            o[0] = x0;
-        }
-        o
-    }
-
-    /// Lattice centres of block `b` (not wrapped), row by row from the bottom.
-    pub fn block_points(&self, b: &FluidBlock) -> Vec<[f64; 2]> {
-        let l0 = self.spacing;
-        let o = self.lattice_origin();
-        let range = |lo: f64, hi: f64, o: f64| {
-            let i0 = ((lo - o) / l0 - 0.5).ceil() as i64;
-            let i1 = ((hi - o) / l0 - 0.5).ceil() as i64; // exclusive
-            (i0, i1)
-        };
-        let (i0, i1) = range(b.x[0], b.x[1], o[0]);
-        let (j0, j1) = range(b.y[0], b.y[1], o[1]);
-        let mut out = Vec::with_capacity(((i1 - i0).max(0) * (j1 - j0).max(0)) as usize);
-        for j in j0..j1 {
-            for i in i0..i1 {
-                out.push([o[0] + (i as f64 + 0.5) * l0, o[1] + (j as f64 + 0.5) * l0]);
-            }
-        }
-        out
-    }
-
-    /// The speed a fluid with a free surface may reach ([`crate::speed`]): the initial block
-    /// speed plus the smaller of free fall over its extent along gravity (down to the lowest
-    /// wall), sqrt(2 g H), and the viscous terminal speed across it, g D^2 / (8 nu).
-    pub fn fall_speed(&self) -> f64 {
-        let g = (self.gravity[0].powi(2) + self.gravity[1].powi(2)).sqrt();
-        let mut speed = crate::speed::block_speed(self);
-        if g > 0.0 && !self.blocks.is_empty() {
-            let down = [self.gravity[0] / g, self.gravity[1] / g];
-            let across = [-down[1], down[0]];
-            let corners = |b: &FluidBlock| [[b.x[0], b.y[0]], [b.x[1], b.y[0]], [b.x[0], b.y[1]], [b.x[1], b.y[1]]];
-            let proj = |p: [f64; 2], e: [f64; 2]| p[0] * e[0] + p[1] * e[1];
-            let (mut top, mut bottom) = (f64::INFINITY, f64::NEG_INFINITY);
-            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-            for b in &self.blocks {
-                for c in corners(b) {
-                    top = top.min(proj(c, down));
-                    bottom = bottom.max(proj(c, down));
-                    lo = lo.min(proj(c, across));
-                    hi = hi.max(proj(c, across));
-                }
-            }
-            for w in &self.walls {
-                for c in w.points() {
-                    bottom = bottom.max(proj(c, down));
-                }
-            }
-            let free_fall = (2.0 * g * (bottom - top)).sqrt();
-            let nu = self.mu / self.rho;
-            let terminal = if nu > 0.0 {
-                g * (hi - lo).powi(2) / (8.0 * nu)
-            } else {
-                f64::INFINITY
-            };
-            speed += free_fall.min(terminal);
-        }
-        speed
-    }
-
-    /// The time-step limits for a fluid whose largest speed is `speed`.
-    pub fn step_limits(&self, speed: f64) -> StepLimits {
-        let l0 = self.spacing;
-        StepLimits {
-            speed,
-            courant_dt: if speed > 0.0 {
-                self.courant * l0 / speed
-            } else {
-                f64::INFINITY
-            },
-            viscous_dt: if self.mu > 0.0 {
-                VISCOUS_NUMBER * self.rho * l0 * l0 / self.mu
-            } else {
-                f64::INFINITY
-            },
-        }
-    }
-
-    /// Check a fixed time step (`time.dt`, when `adaptive_dt` is false) of a fluid with a free
-    /// surface against the Courant and viscous limits. With `adaptive_dt` the solver picks
-    /// sub-steps and this passes.
-    pub fn validate_step(&self, file: &str, dt: f64) -> Result<(), SceneError> {
-        self.check_step(file, dt, self.fall_speed(), SpeedModel::Fall)
-    }
-
-    /// Check a fixed time step against the limits at the largest speed `speed`, estimated by
-    /// `model` (named in the message).
-    pub fn check_step(&self, file: &str, dt: f64, speed: f64, model: SpeedModel) -> Result<(), SceneError> {
-        let check = Check::new(file);
-        if !self.enabled() || self.adaptive_dt {
-            return Ok(());
-        }
-        let lim = self.step_limits(speed);
-        if dt > lim.courant_dt {
-            return check.fail("time.dt", format!(
-                "the fixed step {dt} breaks the fluid's Courant limit: dt * u / spacing = {:.3} > fluid.courant = {} \
-                 with u = {:.4} estimated as {}; the largest fixed dt that passes is {:.3e}, or set \
-                 fluid.adaptive_dt = true (sub-steps under the limit, sized by the speeds as they come)",
-                dt * lim.speed / self.spacing,
-                self.courant,
-                lim.speed,
-                model.describe(),
-                largest_passing(lim.courant_dt)
-            ));
-        }
-        if dt > lim.viscous_dt {
-            return check.fail("time.dt", format!(
-                "the fixed step {dt} breaks the fluid's viscous limit dt <= {VISCOUS_NUMBER} rho spacing^2 / mu; \
-                 the largest fixed dt that passes is {:.3e}, or set fluid.adaptive_dt = true",
-                largest_passing(lim.viscous_dt)
-            ));
-        }
-        Ok(())
-    }
-
     /// Check the values the types cannot. Solver names are checked here too (the fluid
-    /// solvers are a fixed set, [`FLUID_SOLVERS`]).
+    /// solvers are a fixed set, [`FLUID_SOLVERS`]). Where the particles start and the fixed
+    /// step's limits are the fluid solver's to check (`fluid_node::check_scene`).
     pub fn validate(&self, file: &str) -> Result<(), SceneError> {
         let check = Check::new(file);
         if !self.enabled() {
@@ -644,15 +405,6 @@ impl FluidSection {
                     format!(
                         "the period {} must be a whole number of spacings ({l0}); it is {cells:.4} spacings",
                         x1 - x0
-                    ),
-                );
-            }
-            let need = 3.0 * self.search_radius();
-            if cells < need - 1e-9 {
-                return check.fail(
-                    "fluid.periodic_x",
-                    format!(
-                        "the period is {cells:.1} spacings; it must be at least {need} (three particle search radii)"
                     ),
                 );
             }
@@ -768,68 +520,7 @@ impl FluidSection {
                 }
             }
         }
-
-        // Every fluid lattice point: inside the periodic range, and on the fluid side of the
-        // walls, at least half a spacing from each wall line.
-        for (i, b) in self.blocks.iter().enumerate() {
-            let key = format!("fluid.blocks[{i}]");
-            for p in self.block_points(b) {
-                if let Some([x0, x1]) = self.periodic_x {
-                    if p[0] < x0 || p[0] >= x1 {
-                        return check.fail(
-                            &key,
-                            format!(
-                                "has fluid at x = {:.6}, outside the periodic range fluid.periodic_x = [{x0}, {x1})",
-                                p[0]
-                            ),
-                        );
-                    }
-                }
-                let mut nearest: Option<(usize, WallDistance)> = None;
-                for (k, w) in walls.iter().enumerate() {
-                    if let Some(d) = locate_on_polyline(w, p) {
-                        if nearest.is_none_or(|(_, n)| d.distance < n.distance) {
-                            nearest = Some((k, d));
-                        }
-                    }
-                }
-                if let Some((k, d)) = nearest {
-                    if d.solid {
-                        return check.fail(
-                            &key,
-                            format!(
-                                "has fluid at ({:.6}, {:.6}), outside fluid.walls[{k}] (on its solid side)",
-                                p[0], p[1]
-                            ),
-                        );
-                    }
-                    if d.distance < 0.5 * l0 * (1.0 - 1e-6) {
-                        return check.fail(
-                            &key,
-                            format!(
-                                "has fluid at ({:.6}, {:.6}), {:.3} spacings from fluid.walls[{k}]; fluid must start at least half a spacing from a wall",
-                                p[0],
-                                p[1],
-                                d.distance / l0
-                            ),
-                        );
-                    }
-                }
-            }
-        }
         Ok(())
-    }
-}
-
-/// `limit` rounded down to four significant digits, so that the number a message prints is
-/// itself a step that passes.
-fn largest_passing(limit: f64) -> f64 {
-    let scale = 10f64.powi(limit.log10().floor() as i32 - 3);
-    let d = (limit / scale).floor() * scale;
-    if d <= limit {
-        d
-    } else {
-        limit
     }
 }
 
@@ -885,23 +576,5 @@ box = [0.0, 0.4, 0.0, 0.3]
         let e = load(&with("marked_x = -0.1")).unwrap_err();
         assert_eq!(e.key, "fluid.marked_x", "{e}");
         assert!(load(&with("flux_section = 0.3")).is_ok());
-    }
-
-    #[test]
-    fn polyline_sides() {
-        // Floor walked in +x: the solid is below.
-        let floor = [[0.0, 0.0], [1.0, 0.0]];
-        let below = locate_on_polyline(&floor, [0.5, -0.1]).unwrap();
-        assert!(below.solid && !below.beyond_end && (below.distance - 0.1).abs() < 1e-12);
-        assert!(!locate_on_polyline(&floor, [0.5, 0.1]).unwrap().solid);
-        assert!(locate_on_polyline(&floor, [1.5, 0.1]).unwrap().beyond_end);
-        // Box corner: outside the tank is solid, inside is not.
-        let tank = WallSpec {
-            tank: Some([0.0, 1.0, 0.0, 1.0]),
-            polyline: None,
-        };
-        assert!(tank.locate([-0.05, -0.05]).unwrap().solid);
-        assert!(!tank.locate([0.05, 0.05]).unwrap().solid);
-        assert!(tank.locate([1.05, 0.5]).unwrap().solid);
     }
 }

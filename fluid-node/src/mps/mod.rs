@@ -72,7 +72,8 @@ use crate::kernel::Reference;
 use crate::particles::{Kind, Particles};
 use crate::solver::{FluidError, FluidSolver, FluidState};
 use crate::timestep::{adaptive_substep, check_fixed, Limits};
-use schemas::fluid_scene::{FluidSection, NEIGHBOUR_SKIN};
+use crate::cells::NEIGHBOUR_SKIN;
+use schemas::fluid_scene::FluidSection;
 use substep::Accum;
 
 /// What every stage of a sub-step reads.

@@ -6,7 +6,7 @@ use crate::pressure::assemble::{assemble, AssembleError, System};
 use crate::pressure::regions::{seal, undetermined, zero_mean, Regions};
 use crate::pressure::{pcg, SolveOptions};
 use crate::solver::FluidError;
-use schemas::fluid_scene::NEIGHBOUR_SKIN;
+use crate::cells::NEIGHBOUR_SKIN;
 use std::time::Instant;
 
 /// Sums a sub-step adds to a step's report.
