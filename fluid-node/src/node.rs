@@ -104,14 +104,13 @@ fn start(args: &NodeArgs) -> Result<(), String> {
 
     let mut hello = Reply::new(ReplyKind::Hello, 0, 0.0, fluid.solver.name());
     hello.value = PROTOCOL_VERSION;
-    let fluid_count = fluid.solver.particles().fluid_indices().len();
-    let info = [
-        k as f64,
-        fluid_count as f64,
-        fluid.solver.spacing(),
-        fluid.solver.particle_mass(),
-    ];
-    end.send(hello, info.len(), |p| p.copy_from_slice(&info))
+    let info = layout::FluidHello {
+        particles: k as f64,
+        fluid_particles: fluid.solver.particles().fluid_indices().len() as f64,
+        spacing: fluid.solver.spacing(),
+        particle_mass: fluid.solver.particle_mass(),
+    };
+    end.send(hello, layout::FluidHello::LEN, |p| info.write_to(p))
         .map_err(|e| e.to_string())?;
     send_state(&end, &fluid, FLAG_SNAPSHOT, 0.0)?;
     serve(&end, &mut fluid, timeout * 10, alive)
@@ -172,34 +171,35 @@ impl Stepper for FluidNode {
         let s = &mut out[2 * n..];
         let st = d.stages;
         let fluid_count = p.kind.iter().filter(|k| k.is_fluid()).count();
-        let scalars = [
-            fluid.time(),
-            d.substeps as f64,
-            d.ppe_iterations as f64,
-            d.ppe_max_iterations as f64,
-            d.ppe_residual,
-            d.unknowns as f64,
-            d.free_surface as f64,
-            d.collisions as f64,
-            d.min_distance,
-            d.max_speed,
-            d.courant,
-            st.neighbours,
-            st.explicit,
-            st.collision,
-            st.assemble,
-            st.solve,
-            st.correct,
-            seconds,
-            fluid_count as f64,
-            fluid_count as f64 * fluid.particle_mass(),
-            d.kinetic_energy,
-            d.fluid_area,
-            d.flux,
-            d.mean_vx,
-        ];
-        s[..scalars.len()].copy_from_slice(&scalars);
-        let s = &mut s[scalars.len()..];
+        let fluid_count = fluid_count as f64;
+        let scalars = layout::FluidScalars {
+            time: fluid.time(),
+            substeps: d.substeps as f64,
+            ppe_iterations: d.ppe_iterations as f64,
+            ppe_max_iterations: d.ppe_max_iterations as f64,
+            ppe_residual: d.ppe_residual,
+            unknowns: d.unknowns as f64,
+            free_surface: d.free_surface as f64,
+            collisions: d.collisions as f64,
+            min_distance: d.min_distance,
+            max_speed: d.max_speed,
+            courant: d.courant,
+            seconds_neighbours: st.neighbours,
+            seconds_explicit: st.explicit,
+            seconds_collision: st.collision,
+            seconds_assemble: st.assemble,
+            seconds_solve: st.solve,
+            seconds_correct: st.correct,
+            seconds_step: seconds,
+            fluid_particles: fluid_count,
+            fluid_mass: fluid_count * fluid.particle_mass(),
+            kinetic_energy: d.kinetic_energy,
+            fluid_area: d.fluid_area,
+            flux: d.flux,
+            mean_vx: d.mean_vx,
+        };
+        scalars.write_to(s);
+        let s = &mut s[layout::FluidScalars::LEN..];
         s[..self.v].copy_from_slice(&fluid.valve_angles());
         if flags & FLAG_SNAPSHOT != 0 {
             write_snapshot(p, &mut s[self.v..]);

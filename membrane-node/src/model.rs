@@ -221,13 +221,15 @@ impl Membrane {
         let n = self.nodes();
         out[..n].copy_from_slice(self.eta());
         self.eta_t(&mut out[n..2 * n]);
-        let s = &mut out[2 * n..];
-        s[0] = self.volume();
-        s[1] = self.last.lambda;
-        s[2] = self.last.iterations as f64;
-        s[3] = self.last.residual;
-        s[4] = self.energy();
-        s[5] = solve_seconds;
+        let scalars = layout::MembraneScalars {
+            volume: self.volume(),
+            lambda: self.last.lambda,
+            iterations: self.last.iterations as f64,
+            residual: self.last.residual,
+            energy: self.energy(),
+            solve_seconds,
+        };
+        scalars.write_to(&mut out[2 * n..]);
         debug_assert_eq!(out.len(), layout::membrane_out_len(n));
     }
 }

@@ -46,6 +46,7 @@ impl Stats {
     }
 
     pub fn record_membrane(&mut self, s: &MembraneStateView, step: u64) {
+        let s = &s.scalars;
         if step == 0 {
             self.volume0 = s.volume;
             self.energy_start = s.energy;
@@ -56,15 +57,16 @@ impl Stats {
     }
 
     pub fn record_fluid(&mut self, s: &FluidStateView, step: u64) {
-        let (mass, count) = (s.scalar("fluid_mass"), s.scalar("fluid_particles"));
+        let s = &s.scalars;
+        let (mass, count) = (s.fluid_mass, s.fluid_particles);
         let (mass0, count0) = *self.fluid.get_or_insert((mass, count));
         if count != count0 {
             self.max_mass_change = f64::INFINITY;
         }
         self.max_mass_change = self.max_mass_change.max(((mass - mass0) / mass0).abs());
         if step > 0 {
-            self.ppe_iterations += s.scalar("ppe_iterations");
-            self.max_courant = self.max_courant.max(s.scalar("courant"));
+            self.ppe_iterations += s.ppe_iterations;
+            self.max_courant = self.max_courant.max(s.courant);
         }
     }
 

@@ -205,8 +205,9 @@ fn drive(
         };
         let wall = step_start.elapsed().as_secs_f64();
         if let Some(rec) = &record {
-            let energy = membrane.as_ref().map_or(0.0, |m| m.scalar(4))
-                + fluid.as_ref().map_or(0.0, |f| f.view().scalar("kinetic_energy"));
+            let membrane_energy = membrane.as_ref().map_or(Ok(0.0), |m| m.view().map(|s| s.scalars.energy))?;
+            let kinetic = fluid.as_ref().map_or(Ok(0.0), |f| f.view().map(|s| s.scalars.kinetic_energy))?;
+            let energy = membrane_energy + kinetic;
             let exchange: f64 = stats.exchange_seconds[exchanged..].iter().sum();
             stats.record_coupling(rec);
             // The interface record goes out every step, so either side can be replayed.
@@ -393,7 +394,7 @@ impl MembraneSide {
         self.link
             .send(cmd.with_iteration(iteration), layout::membrane_in_len(self.n), fill)?;
         self.link.receive_state_into(cmd.step, &mut self.last)?;
-        let own = self.view()?.solve_seconds;
+        let own = self.view()?.scalars.solve_seconds;
         stats.record_exchange(self.link.waits.last().copied().unwrap_or(0.0), own, true);
         Ok(())
     }
@@ -401,11 +402,6 @@ impl MembraneSide {
     fn view(&self) -> Result<layout::MembraneStateView<'_>, String> {
         layout::MembraneStateView::parse(&self.last, self.n)
             .ok_or_else(|| "the membrane node's state has the wrong length".into())
-    }
-
-    /// The i-th of `layout::MEMBRANE_SCALARS` of the last state.
-    fn scalar(&self, i: usize) -> f64 {
-        self.last.get(2 * self.n + i).copied().unwrap_or(f64::NAN)
     }
 
     /// Record the last state as step `step`'s, and log it if asked.
@@ -437,6 +433,8 @@ impl MembraneSide {
 struct FluidSide {
     link: NodeLink,
     particles: usize,
+    /// The particle spacing, from the hello.
+    spacing: f64,
     /// Membrane nodes it is coupled to, and valves.
     n: usize,
     valves: usize,
@@ -478,13 +476,14 @@ impl FluxPeriods {
 
 impl FluidSide {
     fn start(link: NodeLink, scene: &Scene, n: usize) -> Result<Self, String> {
-        let particles = link.x.first().copied().unwrap_or(0.0) as usize;
-        if link.x.len() != layout::FLUID_HELLO.len() || particles == 0 {
+        let hello = (link.x.len() == layout::FluidHello::LEN).then(|| layout::FluidHello::read_from(&link.x));
+        let Some(hello) = hello.filter(|h| h.particles as usize != 0) else {
             return Err("the fluid node's hello does not carry its particle count".into());
-        }
+        };
         Ok(Self {
             link,
-            particles,
+            particles: hello.particles as usize,
+            spacing: hello.spacing,
             n,
             valves: scene.fluid.valves.len(),
             last: Vec::new(),
@@ -506,21 +505,14 @@ impl FluidSide {
             p.copy_from_slice(boundary)
         })?;
         self.link.receive_state_into(cmd.step, &mut self.last)?;
-        let own = self.view().scalar("seconds_step");
+        let own = self.view()?.scalars.seconds_step;
         stats.record_exchange(self.link.waits.last().copied().unwrap_or(0.0), own, false);
         Ok(())
     }
 
-    fn view(&self) -> layout::FluidStateView<'_> {
-        layout::FluidStateView::parse(&self.last, self.n, self.valves, self.particles).unwrap_or(
-            layout::FluidStateView {
-                f_p: &[],
-                f_v: &[],
-                scalars: &[],
-                valves: &[],
-                snapshot: None,
-            },
-        )
+    fn view(&self) -> Result<layout::FluidStateView<'_>, String> {
+        layout::FluidStateView::parse(&self.last, self.n, self.valves, self.particles)
+            .ok_or_else(|| "the fluid node's state has the wrong length".into())
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -540,7 +532,7 @@ impl FluidSide {
             log.write(topics::FLUID_DIAGNOSTICS, t, &fluid_diagnostics(step, t, &s))?;
         }
         if step > 0 {
-            if let Some((area, mean_vx)) = self.flux.add(dt, s.scalar("flux"), s.scalar("mean_vx")) {
+            if let Some((area, mean_vx)) = self.flux.add(dt, s.scalars.flux, s.scalars.mean_vx) {
                 let period = self.flux.done.len() as u32;
                 log.write(
                     topics::FLUID_FLUX,
@@ -572,7 +564,7 @@ impl FluidSide {
             if let Some(mx) = self.marked_x {
                 if step == 0 {
                     // the lattice column nearest marked_x: within half a spacing of it
-                    let half = 0.5 * self.link.x.get(2).copied().unwrap_or(0.0);
+                    let half = 0.5 * self.spacing;
                     self.marked = (0..fields.x.len())
                         .filter(|&i| fields.kind[i] == 0.0 && (fields.x[i] - mx).abs() <= half)
                         .map(|i| fields.id[i] as u32)
@@ -602,31 +594,32 @@ fn log_loads(log: &mut McapLog, t: f64, step: u64, x: &[f64], loads: &[f64]) -> 
 }
 
 fn fluid_diagnostics(step: u64, t: f64, s: &layout::FluidStateView) -> FluidDiagnostics {
+    let c = &s.scalars;
     FluidDiagnostics {
         t,
         step,
-        substeps: s.scalar("substeps") as u32,
-        ppe_iterations: s.scalar("ppe_iterations") as u32,
-        ppe_residual: s.scalar("ppe_residual"),
-        unknowns: s.scalar("unknowns") as u32,
-        free_surface: s.scalar("free_surface") as u32,
-        collisions: s.scalar("collisions") as u32,
-        min_distance: s.scalar("min_distance"),
-        max_speed: s.scalar("max_speed"),
-        courant: s.scalar("courant"),
-        seconds_neighbours: s.scalar("seconds_neighbours"),
-        seconds_explicit: s.scalar("seconds_explicit"),
-        seconds_collision: s.scalar("seconds_collision"),
-        seconds_assemble: s.scalar("seconds_assemble"),
-        seconds_solve: s.scalar("seconds_solve"),
-        seconds_correct: s.scalar("seconds_correct"),
-        seconds_step: s.scalar("seconds_step"),
-        fluid_particles: s.scalar("fluid_particles") as u32,
-        fluid_mass: s.scalar("fluid_mass"),
-        kinetic_energy: s.scalar("kinetic_energy"),
-        fluid_area: s.scalar("fluid_area"),
-        flux: s.scalar("flux"),
-        mean_vx: s.scalar("mean_vx"),
+        substeps: c.substeps as u32,
+        ppe_iterations: c.ppe_iterations as u32,
+        ppe_residual: c.ppe_residual,
+        unknowns: c.unknowns as u32,
+        free_surface: c.free_surface as u32,
+        collisions: c.collisions as u32,
+        min_distance: c.min_distance,
+        max_speed: c.max_speed,
+        courant: c.courant,
+        seconds_neighbours: c.seconds_neighbours,
+        seconds_explicit: c.seconds_explicit,
+        seconds_collision: c.seconds_collision,
+        seconds_assemble: c.seconds_assemble,
+        seconds_solve: c.seconds_solve,
+        seconds_correct: c.seconds_correct,
+        seconds_step: c.seconds_step,
+        fluid_particles: c.fluid_particles as u32,
+        fluid_mass: c.fluid_mass,
+        kinetic_energy: c.kinetic_energy,
+        fluid_area: c.fluid_area,
+        flux: c.flux,
+        mean_vx: c.mean_vx,
         valve_angles: s.valves.to_vec(),
     }
 }
@@ -651,10 +644,10 @@ fn log_membrane(
             x: x.to_vec(),
             eta: s.eta.to_vec(),
             eta_t: s.eta_t.to_vec(),
-            volume: s.volume,
-            lambda: s.lambda,
-            iterations: s.iterations as u32,
-            residual: s.residual,
+            volume: s.scalars.volume,
+            lambda: s.scalars.lambda,
+            iterations: s.scalars.iterations as u32,
+            residual: s.scalars.residual,
         },
     )?;
     log.write(topics::MEMBRANE_SCENE, t, &views::membrane_scene(t, x, s.eta, length))?;
@@ -669,10 +662,10 @@ fn log_membrane(
         &Diagnostics {
             t,
             step,
-            volume_error: (s.volume - volume0) / volume0,
-            energy: s.energy,
+            volume_error: (s.scalars.volume - volume0) / volume0,
+            energy: s.scalars.energy,
             step_wall_seconds: wall,
-            membrane_solve_seconds: s.solve_seconds,
+            membrane_solve_seconds: s.scalars.solve_seconds,
         },
     )
 }

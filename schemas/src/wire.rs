@@ -170,6 +170,41 @@ impl Reply {
     }
 }
 
+/// Generates a `#[repr(C)]` struct of named `f64` scalars that travel on the wire in
+/// declaration order, with their names (`NAMES`, the field names in logs), their count (`LEN`),
+/// and `write_to` / `read_from` in that order.
+macro_rules! wire_scalars {
+    ($(#[$meta:meta])* pub struct $name:ident { $($(#[$field_meta:meta])* $field:ident,)* }) => {
+        $(#[$meta])*
+        #[repr(C)]
+        #[derive(Debug, Clone, Copy, PartialEq, Default)]
+        pub struct $name {
+            $($(#[$field_meta])* pub $field: f64,)*
+        }
+
+        impl $name {
+            /// The field names, in wire order.
+            pub const NAMES: &'static [&'static str] = &[$(stringify!($field)),*];
+            /// Values on the wire.
+            pub const LEN: usize = Self::NAMES.len();
+
+            /// Write the fields, in declaration order, to `out[..LEN]`. Panics if `out` is shorter.
+            pub fn write_to(&self, out: &mut [f64]) {
+                out[..Self::LEN].copy_from_slice(&[$(self.$field),*]);
+            }
+
+            /// Read the fields, in declaration order, from `values[..LEN]`. Panics if `values`
+            /// is shorter.
+            pub fn read_from(values: &[f64]) -> Self {
+                let &[$($field),*] = &values[..Self::LEN] else {
+                    unreachable!("a slice of LEN values")
+                };
+                Self { $($field),* }
+            }
+        }
+    };
+}
+
 /// Payload layouts: which arrays, in which order. N is the number of membrane nodes.
 pub mod layout {
     /// Membrane `Advance` payload: fluid loads at the nodes, `[f_p (N), f_v (N)]`.
@@ -177,13 +212,27 @@ pub mod layout {
         2 * n
     }
 
-    /// Scalars at the end of a membrane `State` payload, in this order.
-    pub const MEMBRANE_SCALARS: [&str; 6] = ["volume", "lambda", "iterations", "residual", "energy", "solve_seconds"];
+    wire_scalars! {
+        /// Scalars at the end of a membrane `State` payload.
+        pub struct MembraneScalars {
+            /// The enclosed volume.
+            volume,
+            /// The volume multiplier lambda of the step.
+            lambda,
+            /// Minimiser iterations of the step (1 for the direct solvers).
+            iterations,
+            /// The minimiser's final residual.
+            residual,
+            /// The solver's discrete energy.
+            energy,
+            /// The node's own compute of the step, seconds.
+            solve_seconds,
+        }
+    }
 
-    /// Membrane `State` payload: `[eta (N), eta_t (N), volume, lambda, iterations, residual,
-    /// energy, solve_seconds]`.
+    /// Membrane `State` payload: `[eta (N), eta_t (N), MembraneScalars]`.
     pub fn membrane_out_len(n: usize) -> usize {
-        2 * n + MEMBRANE_SCALARS.len()
+        2 * n + MembraneScalars::LEN
     }
 
     /// A membrane `State`, borrowed from a payload.
@@ -191,12 +240,7 @@ pub mod layout {
     pub struct MembraneStateView<'a> {
         pub eta: &'a [f64],
         pub eta_t: &'a [f64],
-        pub volume: f64,
-        pub lambda: f64,
-        pub iterations: f64,
-        pub residual: f64,
-        pub energy: f64,
-        pub solve_seconds: f64,
+        pub scalars: MembraneScalars,
     }
 
     impl<'a> MembraneStateView<'a> {
@@ -206,22 +250,27 @@ pub mod layout {
                 return None;
             }
             let (eta, rest) = payload.split_at(n);
-            let (eta_t, s) = rest.split_at(n);
+            let (eta_t, scalars) = rest.split_at(n);
             Some(Self {
                 eta,
                 eta_t,
-                volume: s[0],
-                lambda: s[1],
-                iterations: s[2],
-                residual: s[3],
-                energy: s[4],
-                solve_seconds: s[5],
+                scalars: MembraneScalars::read_from(scalars),
             })
         }
     }
 
-    /// Fluid `Hello` payload: `[particles K, fluid particles, spacing, fluid particle mass]`.
-    pub const FLUID_HELLO: [&str; 4] = ["particles", "fluid_particles", "spacing", "particle_mass"];
+    wire_scalars! {
+        /// Fluid `Hello` payload.
+        pub struct FluidHello {
+            /// Particles K (fluid and boundary): the snapshot's length.
+            particles,
+            fluid_particles,
+            /// Particle spacing l0.
+            spacing,
+            /// Mass of one fluid particle per unit depth.
+            particle_mass,
+        }
+    }
 
     /// Fluid `Advance` payload: the membrane's boundary at the end of the step,
     /// `[eta (N), eta_t (N)]` (empty for a fluid alone).
@@ -229,46 +278,53 @@ pub mod layout {
         2 * n
     }
 
-    /// Scalars of a fluid `State`, after the loads, in this order. Stage times are seconds;
-    /// `kinetic_energy` is the fluid particles' sum m v^2 / 2 (per unit depth), `fluid_area`
-    /// the area they fill, sum l0^2 n0 / n_i (it shrinks when the fluid is compressed); `flux`
-    /// the fluid area that crossed `fluid.flux_section` towards +x in the step (net), `mean_vx`
-    /// the fluid particles' mean x-velocity.
-    pub const FLUID_SCALARS: [&str; 24] = [
-        "time",
-        "substeps",
-        "ppe_iterations",
-        "ppe_max_iterations",
-        "ppe_residual",
-        "unknowns",
-        "free_surface",
-        "collisions",
-        "min_distance",
-        "max_speed",
-        "courant",
-        "seconds_neighbours",
-        "seconds_explicit",
-        "seconds_collision",
-        "seconds_assemble",
-        "seconds_solve",
-        "seconds_correct",
-        "seconds_step",
-        "fluid_particles",
-        "fluid_mass",
-        "kinetic_energy",
-        "fluid_area",
-        "flux",
-        "mean_vx",
-    ];
+    wire_scalars! {
+        /// Scalars of a fluid `State`, after the loads. Stage times are seconds.
+        pub struct FluidScalars {
+            /// Time at the end of the step.
+            time,
+            substeps,
+            /// Pressure-solve iterations (summed over sub-steps), and the most in one sub-step.
+            ppe_iterations,
+            ppe_max_iterations,
+            ppe_residual,
+            unknowns,
+            free_surface,
+            collisions,
+            min_distance,
+            max_speed,
+            courant,
+            seconds_neighbours,
+            seconds_explicit,
+            seconds_collision,
+            seconds_assemble,
+            seconds_solve,
+            seconds_correct,
+            /// The node's whole step.
+            seconds_step,
+            fluid_particles,
+            fluid_mass,
+            /// The fluid particles' sum m v^2 / 2 (per unit depth).
+            kinetic_energy,
+            /// The area the fluid particles fill, sum l0^2 n0 / n_i (it shrinks when the fluid
+            /// is compressed).
+            fluid_area,
+            /// The fluid area that crossed `fluid.flux_section` towards +x in the step (net).
+            flux,
+            /// The fluid particles' mean x-velocity.
+            mean_vx,
+        }
+    }
 
-    /// Quantities per particle in a snapshot, each an array of K values, in this order.
+    /// Quantities per particle in a snapshot, each an array of K values, in this order
+    /// (`kind`: [`crate::particle::Kind::code`]).
     pub const PARTICLE_FIELDS: [&str; 7] = ["x", "y", "vx", "vy", "p", "kind", "id"];
 
-    /// Fluid `State` payload: `[f_p (N), f_v (N), FLUID_SCALARS..., valve angles (V),
+    /// Fluid `State` payload: `[f_p (N), f_v (N), FluidScalars, valve angles (V),
     /// (snapshot: K x PARTICLE_FIELDS)]`, N membrane nodes coupled (0 for a fluid alone), V
     /// valves, the snapshot only when asked for with `FLAG_SNAPSHOT`.
     pub fn fluid_out_len(n: usize, valves: usize, particles: Option<usize>) -> usize {
-        2 * n + FLUID_SCALARS.len() + valves + particles.map_or(0, |k| k * PARTICLE_FIELDS.len())
+        2 * n + FluidScalars::LEN + valves + particles.map_or(0, |k| k * PARTICLE_FIELDS.len())
     }
 
     /// A fluid `State`, borrowed from a payload.
@@ -276,7 +332,7 @@ pub mod layout {
     pub struct FluidStateView<'a> {
         pub f_p: &'a [f64],
         pub f_v: &'a [f64],
-        pub scalars: &'a [f64],
+        pub scalars: FluidScalars,
         /// Each valve's angle, radians from hanging down.
         pub valves: &'a [f64],
         /// The arrays of `PARTICLE_FIELDS`, each K long, if a snapshot came along.
@@ -296,23 +352,15 @@ pub mod layout {
             };
             let (f_p, rest) = payload.split_at(n);
             let (f_v, rest) = rest.split_at(n);
-            let (scalars, rest) = rest.split_at(FLUID_SCALARS.len());
+            let (scalars, rest) = rest.split_at(FluidScalars::LEN);
             let (valves, rest) = rest.split_at(v);
             Some(Self {
                 f_p,
                 f_v,
-                scalars,
+                scalars: FluidScalars::read_from(scalars),
                 valves,
                 snapshot: snapshot.then_some(rest),
             })
-        }
-
-        /// A scalar by its name in `FLUID_SCALARS`.
-        pub fn scalar(&self, name: &str) -> f64 {
-            FLUID_SCALARS
-                .iter()
-                .position(|n| *n == name)
-                .map_or(f64::NAN, |i| self.scalars[i])
         }
 
         /// One particle field of the snapshot by its name in `PARTICLE_FIELDS`.
@@ -321,6 +369,43 @@ pub mod layout {
             let k = snap.len() / PARTICLE_FIELDS.len();
             let i = PARTICLE_FIELDS.iter().position(|n| *n == name)?;
             Some(&snap[i * k..(i + 1) * k])
+        }
+    }
+
+    #[cfg(test)]
+    mod tests {
+        use super::*;
+
+        /// The order external solvers and logs rely on.
+        #[test]
+        fn scalars_keep_their_wire_order() {
+            assert_eq!(
+                MembraneScalars::NAMES.join(" "),
+                "volume lambda iterations residual energy solve_seconds"
+            );
+            assert_eq!(FluidHello::NAMES.join(" "), "particles fluid_particles spacing particle_mass");
+            assert_eq!(
+                FluidScalars::NAMES.join(" "),
+                "time substeps ppe_iterations ppe_max_iterations ppe_residual unknowns free_surface collisions \
+                 min_distance max_speed courant seconds_neighbours seconds_explicit seconds_collision seconds_assemble \
+                 seconds_solve seconds_correct seconds_step fluid_particles fluid_mass kinetic_energy fluid_area flux \
+                 mean_vx"
+            );
+            assert_eq!(FluidScalars::LEN, 24);
+            assert_eq!(std::mem::size_of::<FluidScalars>(), 24 * 8);
+        }
+
+        #[test]
+        fn scalars_go_out_and_come_back_in_declaration_order() {
+            let values: Vec<f64> = (0..FluidScalars::LEN).map(|i| i as f64).collect();
+            let s = FluidScalars::read_from(&values);
+            assert_eq!((s.time, s.ppe_residual, s.kinetic_energy, s.mean_vx), (0.0, 4.0, 20.0, 23.0));
+            let mut out = vec![-1.0; FluidScalars::LEN + 1];
+            s.write_to(&mut out);
+            assert_eq!(&out[..FluidScalars::LEN], &values[..]);
+            assert_eq!(out[FluidScalars::LEN], -1.0);
+            let m = MembraneScalars::read_from(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+            assert_eq!((m.volume, m.energy, m.solve_seconds), (1.0, 5.0, 6.0));
         }
     }
 }
