@@ -221,7 +221,7 @@ fn write_snapshot(p: &Particles, out: &mut [f64]) {
         vx[i] = p.velocity[i][0];
         vy[i] = p.velocity[i][1];
         pr[i] = p.pressure[i];
-        kind[i] = p.kind[i] as u8 as f64;
+        kind[i] = p.kind[i].code();
         id[i] = p.id[i] as f64;
     }
 }

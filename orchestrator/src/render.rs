@@ -8,6 +8,7 @@ use foxglove::messages::packed_element_field::NumericType;
 use foxglove::messages::{PackedElementField, PointCloud};
 use plotters::prelude::*;
 use prost::Message;
+use schemas::particle::Kind;
 use schemas::topics::{FLUID_PARTICLES, MEMBRANE_STATE};
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::fmt;
@@ -96,7 +97,8 @@ struct Particle {
     y: f64,
     p: f64,
     id: u32,
-    kind: u8,
+    /// `None`: a code that is no kind's (not drawn).
+    kind: Option<Kind>,
 }
 
 enum Topic {
@@ -265,7 +267,7 @@ fn particles(cloud: &PointCloud) -> Result<Vec<Particle>, String> {
             y: get(fy)?,
             p: opt(fp, 0.0)?,
             id: opt(fid, i as f64)? as u32,
-            kind: opt(fkind, 0.0)? as u8,
+            kind: Kind::from_code(opt(fkind, 0.0)?),
         });
     }
     Ok(out)
@@ -391,14 +393,14 @@ fn draw(
         ))
         .map_err(err)?;
         // back to front: dummies, walls, fluid, rigid bodies, membrane particles
-        for kind in [2, 1, 0, 3, 4] {
-            for q in scene.particles.iter().filter(|q| q.kind == kind) {
+        for kind in [Kind::Dummy, Kind::Wall, Kind::Fluid, Kind::Rigid, Kind::Membrane] {
+            for q in scene.particles.iter().filter(|q| q.kind == Some(kind)) {
                 let color = match kind {
-                    0 => blend(FLUID_LOW, FLUID_HIGH, (q.p - p_low) / (p_high - p_low)),
-                    1 => WALL,
-                    2 => DUMMY,
-                    3 => RIGID,
-                    _ => MEMBRANE_PARTICLE,
+                    Kind::Fluid => blend(FLUID_LOW, FLUID_HIGH, (q.p - p_low) / (p_high - p_low)),
+                    Kind::Wall => WALL,
+                    Kind::Dummy => DUMMY,
+                    Kind::Rigid => RIGID,
+                    Kind::Membrane => MEMBRANE_PARTICLE,
                 };
                 cell.draw(&Circle::new(view.px(q.x, q.y), radius, color.filled()))
                     .map_err(err)?;
@@ -463,7 +465,7 @@ fn spacing(scenes: &[Scene]) -> f64 {
 fn pressure_range(scenes: &[Scene]) -> (f64, f64) {
     let mut p: Vec<f64> = scenes
         .iter()
-        .flat_map(|s| s.particles.iter().filter(|q| q.kind == 0).map(|q| q.p))
+        .flat_map(|s| s.particles.iter().filter(|q| q.kind == Some(Kind::Fluid)).map(|q| q.p))
         .filter(|p| p.is_finite())
         .collect();
     p.sort_by(f64::total_cmp);

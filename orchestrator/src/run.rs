@@ -13,6 +13,7 @@ use crate::report::{Stats, Summary};
 use crate::progress::Progress;
 use crate::scratch::TempDir;
 use crate::views;
+use schemas::particle::Kind;
 use schemas::scene::{CouplingScheme, Scene};
 use schemas::services::{create_node, OrchestratorEnd, Svc};
 use schemas::topics::{
@@ -566,7 +567,7 @@ impl FluidSide {
                     // the lattice column nearest marked_x: within half a spacing of it
                     let half = 0.5 * self.spacing;
                     self.marked = (0..fields.x.len())
-                        .filter(|&i| fields.kind[i] == 0.0 && (fields.x[i] - mx).abs() <= half)
+                        .filter(|&i| Kind::from_code(fields.kind[i]) == Some(Kind::Fluid) && (fields.x[i] - mx).abs() <= half)
                         .map(|i| fields.id[i] as u32)
                         .collect();
                 }

@@ -6,6 +6,7 @@
 pub mod fluid_scene;
 pub mod formula;
 pub mod node_loop;
+pub mod particle;
 pub mod scene;
 pub mod services;
 pub mod speed;

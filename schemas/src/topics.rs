@@ -15,7 +15,8 @@ pub const MEMBRANE_POINTS: &str = "/membrane/points";
 /// Per logged step: the run's health ([`Diagnostics`]).
 pub const DIAGNOSTICS: &str = "/diagnostics";
 /// Every `output.particles_every` steps: the particles (`foxglove.PointCloud`, fields x, y, z,
-/// vx, vy, p, kind, id; kind 0 fluid, 1 wall, 2 dummy, 3 rigid, 4 membrane).
+/// vx, vy, p, kind, id; kind 0 fluid, 1 wall, 2 dummy, 3 rigid, 4 membrane:
+/// [`crate::particle::Kind::code`]).
 pub const FLUID_PARTICLES: &str = "/fluid/particles";
 /// Per logged step: the fluid solver's report ([`FluidDiagnostics`]).
 pub const FLUID_DIAGNOSTICS: &str = "/fluid/diagnostics";
