@@ -3,7 +3,7 @@
 
 use crate::diagnostics::StageTimes;
 use crate::solver::{build, FluidError};
-use schemas::fluid_scene::{FluidBlock, FluidSection, WallSpec};
+use schemas::fluid_scene::{FluidBlock, FluidSection, FluidSolverKind, WallSpec};
 use std::fmt;
 use std::time::Instant;
 
@@ -52,9 +52,9 @@ impl fmt::Display for BenchRow {
 }
 
 /// The dam-break section at spacing a / resolution.
-pub fn dam_break_section(solver: &str, resolution: usize) -> FluidSection {
+pub fn dam_break_section(solver: FluidSolverKind, resolution: usize) -> FluidSection {
     FluidSection {
-        solver: solver.into(),
+        solver,
         spacing: A / resolution as f64,
         adaptive_dt: true,
         blocks: vec![FluidBlock {
@@ -77,7 +77,7 @@ const T_LAST: f64 = 3.33;
 /// A measured run of the dam break: the row, and the RMS front error if it was measured.
 /// `progress` hears the simulated time and the end time after every step.
 fn dam_break_run(
-    solver: &str,
+    solver: FluidSolverKind,
     resolution: usize,
     threads: usize,
     t_end: Option<f64>,
@@ -116,7 +116,7 @@ fn dam_break_run(
             }
         }
         let row = BenchRow {
-            solver: solver.into(),
+            solver: solver.name().into(),
             resolution,
             threads,
             particles,
@@ -167,7 +167,7 @@ pub fn report(
         "stage shares % (nb/expl/coll/asm/solve/corr)"
     ));
     for &r in resolutions {
-        for solver in crate::solver::SOLVER_NAMES {
+        for solver in FluidSolverKind::PARTICLES {
             let short = !full && r >= SHORT_FROM;
             let mut err = None;
             for threads in [1, 2] {
@@ -211,7 +211,7 @@ pub fn report(
         }
     }
     line("\nHydrostatic tank (0.1 m wide, H = 0.2 m, spacing 5 mm, dt 5e-4, sampled over t in [0.5, 1] s):");
-    for solver in crate::solver::SOLVER_NAMES {
+    for solver in FluidSolverKind::PARTICLES {
         let label = format!("bench fluid hydrostatic {solver}");
         let n = hydrostatic_with(solver, &mut |t, t_end| progress(&label, t, t_end))?;
         line(&format!(
@@ -223,18 +223,18 @@ pub fn report(
 }
 
 /// The hydrostatic case of tests/hydrostatic_pressure.rs, with the bottom-pressure noise.
-pub fn hydrostatic(solver: &str) -> Result<crate::validation::HydrostaticNoise, FluidError> {
+pub fn hydrostatic(solver: FluidSolverKind) -> Result<crate::validation::HydrostaticNoise, FluidError> {
     hydrostatic_with(solver, &mut |_, _| {})
 }
 
 /// [`hydrostatic`], telling `progress` the simulated time and the end time after each step.
 fn hydrostatic_with(
-    solver: &str,
+    solver: FluidSolverKind,
     progress: &mut dyn FnMut(f64, f64),
 ) -> Result<crate::validation::HydrostaticNoise, FluidError> {
     let (w, depth) = (0.1, 0.2);
     let section = FluidSection {
-        solver: solver.into(),
+        solver,
         spacing: 0.005,
         blocks: vec![FluidBlock {
             x: [0.0, w],

@@ -21,4 +21,4 @@ pub mod validation;
 
 pub use diagnostics::{StageTimes, StepDiagnostics};
 pub use particles::{Kind, Particles};
-pub use solver::{build, build_coupled, FluidError, FluidSolver, FluidState, SOLVER_NAMES};
+pub use solver::{build, build_coupled, FluidError, FluidSolver, FluidState};

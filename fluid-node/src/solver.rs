@@ -3,12 +3,9 @@
 use crate::diagnostics::StepDiagnostics;
 use crate::interface::InterfaceSpec;
 use crate::particles::{Kind, Particles};
-use schemas::fluid_scene::FluidSection;
+use schemas::fluid_scene::{FluidSection, FluidSolverKind};
 use schemas::scene::SceneError;
 use thiserror::Error;
-
-/// The names `build` accepts, as scene files spell them (`fluid.solver`).
-pub const SOLVER_NAMES: &[&str] = &["mps", "mps-hs-hl"];
 
 /// A failure: names the step, and where it applies the particle (index and id) and quantity.
 #[derive(Debug, Clone, Error, PartialEq)]
@@ -144,22 +141,14 @@ pub fn build_coupled(
         // A coupled fluid's step was checked with the scene, at the speed the membrane gives it.
         section.validate_step("scene", dt)?;
     }
-    Ok(match section.solver.as_str() {
-        "mps" => Box::new(Mps::new(Standard, section, interface)?),
-        "mps-hs-hl" => Box::new(Mps::new(HsHl, section, interface)?),
-        other => {
+    Ok(match section.solver {
+        FluidSolverKind::Mps => Box::new(Mps::new(Standard, section, interface)?),
+        FluidSolverKind::MpsHsHl => Box::new(Mps::new(HsHl, section, interface)?),
+        other @ (FluidSolverKind::None | FluidSolverKind::Hydrostatic) => {
             return Err(FluidError::Invalid(format!(
-                "unknown fluid solver `{other}`; expected one of {}",
-                SOLVER_NAMES.join(", ")
+                "fluid solver `{other}` runs no particles; expected one of {}",
+                FluidSolverKind::names(&FluidSolverKind::PARTICLES)
             )))
         }
     })
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn scene_and_factory_agree_on_solver_names() {
-        assert_eq!(super::SOLVER_NAMES, schemas::fluid_scene::FLUID_SOLVERS);
-    }
 }

@@ -96,11 +96,12 @@ fn hydrostatic_pressure_mps_within_2_percent() {
 /// the surface test over 2.1 spacings `mps-hs-hl` read 0.149 (it would fail both bounds).
 #[test]
 fn low_noise_solver_is_at_least_twice_as_quiet_as_standard_mps() {
-    let noise = |solver: &str| match fluid_node::bench::hydrostatic(solver) {
+    use schemas::fluid_scene::FluidSolverKind;
+    let noise = |solver: FluidSolverKind| match fluid_node::bench::hydrostatic(solver) {
         Ok(n) => n.std_over_rho_g_h,
         Err(e) => panic!("{solver}: {e}"),
     };
-    let (standard, low) = (noise("mps"), noise("mps-hs-hl"));
+    let (standard, low) = (noise(FluidSolverKind::Mps), noise(FluidSolverKind::MpsHsHl));
     println!("bottom-pressure noise / rho g H: mps {standard:.4}, mps-hs-hl {low:.4}");
     assert!(low < 0.5 * standard, "mps-hs-hl {low} against mps {standard}");
     assert!(low < 0.068, "mps-hs-hl {low}: not below MPS-Basic's standard MPS (0.068)");

@@ -10,6 +10,7 @@ use std::time::Instant;
 
 use crate::dmf_descent::DescentOptions;
 use crate::solver::{build, Boundary, MembraneParams, SolverError};
+use schemas::scene::MembraneSolverKind;
 
 /// Warm-up: a tenth of the timed steps, at least one and at most this many.
 const WARM_UP_STEPS: usize = 20;
@@ -53,7 +54,8 @@ pub fn run(solver: &str, elements: usize, dt: f64, steps: usize) -> Result<Bench
         tolerance: 1e-10,
         ..Default::default()
     };
-    let mut membrane = build(solver, &params, options, &eta0, &zero, &load)?;
+    let kind = MembraneSolverKind::from_name(solver);
+    let mut membrane = build(&kind, &params, options, &eta0, &zero, &load)?;
     for _ in 0..(steps / 10).clamp(1, WARM_UP_STEPS) {
         membrane.step(&load)?;
     }

@@ -15,5 +15,5 @@ pub mod start;
 pub mod tridiag;
 
 pub use dmf_descent::DescentOptions;
-pub use solver::{build, SOLVER_NAMES};
+pub use solver::build;
 pub use solver::{Boundary, History, MembraneParams, MembraneSolver, SolverError, StepReport};

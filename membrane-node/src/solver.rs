@@ -1,5 +1,6 @@
 //! The interface every membrane solver implements, and the data it shares.
 
+use schemas::scene::MembraneSolverKind;
 use thiserror::Error;
 
 /// How the membrane ends behave.
@@ -115,13 +116,11 @@ impl MembraneParams {
     }
 }
 
-/// The names `build` accepts, as scene files spell them.
-pub const SOLVER_NAMES: &[&str] = &["dmf-descent", "dmf-exact", "dmf-newmark"];
-
-/// Builds the solver a scene names, started from eta0, eta_t0 and the load at t = 0
-/// (see [`crate::start`]); `descent` applies to `dmf-descent` only.
+/// Builds the solver a scene names (one of [`MembraneSolverKind::WAVE_SOLVERS`]), started
+/// from eta0, eta_t0 and the load at t = 0 (see [`crate::start`]); `descent` applies to
+/// `dmf-descent` only.
 pub fn build(
-    kind: &str,
+    kind: &MembraneSolverKind,
     params: &MembraneParams,
     descent: crate::dmf_descent::DescentOptions,
     eta0: &[f64],
@@ -129,14 +128,20 @@ pub fn build(
     load0: &[f64],
 ) -> Result<Box<dyn MembraneSolver>, SolverError> {
     use crate::{dmf_descent::DmfDescent, dmf_exact, dmf_newmark};
+    let expected = MembraneSolverKind::names(&MembraneSolverKind::WAVE_SOLVERS);
     Ok(match kind {
-        "dmf-descent" => Box::new(DmfDescent::new(params, descent, eta0, eta_t0, load0)?),
-        "dmf-exact" => Box::new(dmf_exact::new(params, eta0, eta_t0, load0)?),
-        "dmf-newmark" => Box::new(dmf_newmark::new(params, eta0, eta_t0, load0)?),
-        other => {
+        MembraneSolverKind::DmfDescent => Box::new(DmfDescent::new(params, descent, eta0, eta_t0, load0)?),
+        MembraneSolverKind::DmfExact => Box::new(dmf_exact::new(params, eta0, eta_t0, load0)?),
+        MembraneSolverKind::DmfNewmark => Box::new(dmf_newmark::new(params, eta0, eta_t0, load0)?),
+        MembraneSolverKind::Outside(name) => {
             return Err(SolverError::Invalid(format!(
-                "unknown membrane solver `{other}`; expected one of {}",
-                SOLVER_NAMES.join(", ")
+                "unknown membrane solver `{name}`; expected one of {expected}"
+            )))
+        }
+        other @ (MembraneSolverKind::None | MembraneSolverKind::DmfSurface) => {
+            return Err(SolverError::Invalid(format!(
+                "membrane solver `{other}` is not built from the membrane's parameters alone; expected one of \
+                 {expected}"
             )))
         }
     })

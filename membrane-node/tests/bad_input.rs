@@ -4,6 +4,7 @@ mod common;
 
 use common::{nodes, params, KINDS};
 use membrane_node::{bench, build, Boundary, DescentOptions, MembraneParams, SolverError};
+use schemas::scene::MembraneSolverKind;
 
 fn good() -> MembraneParams {
     params(1.0, 8, 1.0, 1.0, Boundary::Fixed, 0.01)
@@ -15,7 +16,7 @@ fn try_build(
     eta0: &[f64],
 ) -> Result<Box<dyn membrane_node::MembraneSolver>, SolverError> {
     let zero = vec![0.0; eta0.len()];
-    build(kind, p, DescentOptions::default(), eta0, &zero, &zero)
+    build(&MembraneSolverKind::from_name(kind), p, DescentOptions::default(), eta0, &zero, &zero)
 }
 
 fn expect_invalid(result: Result<impl Sized, SolverError>, needle: &str) {
@@ -154,7 +155,7 @@ fn descent_reports_non_convergence_and_bad_options() {
         tolerance: 1e-14,
         max_iterations: 1,
     };
-    let mut membrane = build("dmf-descent", &p, options, &eta0, &zero, &zero).unwrap();
+    let mut membrane = build(&MembraneSolverKind::DmfDescent, &p, options, &eta0, &zero, &zero).unwrap();
     match membrane.step(&zero) {
         Err(SolverError::NotConverged {
             step: 1,
@@ -171,5 +172,5 @@ fn descent_reports_non_convergence_and_bad_options() {
         tolerance: -1.0,
         max_iterations: 10,
     };
-    expect_invalid(build("dmf-descent", &p, bad, &eta0, &zero, &zero), "`tolerance`");
+    expect_invalid(build(&MembraneSolverKind::DmfDescent, &p, bad, &eta0, &zero, &zero), "`tolerance`");
 }

@@ -4,16 +4,19 @@
 mod common;
 
 use common::{lumpy, nodes, params, solver, KINDS};
-use membrane_node::{bench, Boundary, SOLVER_NAMES};
+use membrane_node::{bench, Boundary};
+use schemas::scene::MembraneSolverKind;
 
 #[test]
 fn factory_builds_every_named_solver() {
-    assert_eq!(SOLVER_NAMES, KINDS);
+    let kinds = MembraneSolverKind::WAVE_SOLVERS;
+    let names: Vec<&str> = kinds.iter().map(|k| k.name()).collect();
+    assert_eq!(names, KINDS);
     let p = params(1.0, 8, 1.0, 1.0, Boundary::Periodic, 0.01);
     let x = nodes(&p);
     let eta0: Vec<f64> = x.iter().map(|&x| lumpy(x)).collect();
     let zero = vec![0.0; x.len()];
-    for kind in SOLVER_NAMES {
+    for kind in &names {
         let membrane = solver(kind, &p, &eta0, &zero, &zero);
         assert_eq!(membrane.name(), *kind);
         assert_eq!(membrane.x(), x.as_slice());

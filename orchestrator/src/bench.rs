@@ -3,6 +3,7 @@
 //! runs stopped: a benchmark with a failed run exits 1. A benchmark measures; the tests assert.
 
 use membrane_node::bench::{run, BenchRow};
+use schemas::scene::MembraneSolverKind;
 use std::fmt::Write;
 
 /// How a benchmark went: its runs, and how many of them stopped (each is a row that says why).
@@ -51,8 +52,13 @@ pub fn membrane(steps: usize) -> Result<Outcome, String> {
     for &dt in &DTS {
         for &m in &SIZES {
             let mut rows: Vec<BenchRow> = Vec::new();
-            for solver in ["dmf-exact", "dmf-newmark", "dmf-descent"] {
-                if solver == "dmf-descent" && descent_iterations(m, dt) > DESCENT_ITERATION_BUDGET {
+            for kind in [
+                MembraneSolverKind::DmfExact,
+                MembraneSolverKind::DmfNewmark,
+                MembraneSolverKind::DmfDescent,
+            ] {
+                let solver = kind.name();
+                if kind == MembraneSolverKind::DmfDescent && descent_iterations(m, dt) > DESCENT_ITERATION_BUDGET {
                     println!(
                         "{solver:<12} {m:>8} {dt:>8.0e} {:>8} (not run: about {:.0e} iterations per step predicted)",
                         "-",
@@ -77,7 +83,10 @@ pub fn membrane(steps: usize) -> Result<Outcome, String> {
                 rows.push(row);
             }
             let sps = |name: &str| rows.iter().find(|r| r.solver == name).map(|r| r.steps_per_second);
-            if let (Some(e), Some(d)) = (sps("dmf-exact"), sps("dmf-descent")) {
+            if let (Some(e), Some(d)) = (
+                sps(MembraneSolverKind::DmfExact.name()),
+                sps(MembraneSolverKind::DmfDescent.name()),
+            ) {
                 let _ = writeln!(
                     ratio,
                     "  M = {m:>6}, dt = {dt:.0e}: dmf-exact is {:.0} times faster than dmf-descent",
@@ -111,7 +120,7 @@ pub fn fluid(resolutions: &[usize], full: bool) -> Result<Outcome, String> {
     if let Some((_, p)) = &current {
         p.finish();
     }
-    let runs = resolutions.len() * fluid_node::SOLVER_NAMES.len() * 2;
+    let runs = resolutions.len() * schemas::fluid_scene::FluidSolverKind::PARTICLES.len() * 2;
     result.map_err(|e| e.to_string())?;
     Ok(Outcome { runs, stopped: 0 })
 }

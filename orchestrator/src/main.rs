@@ -17,7 +17,7 @@ mod views;
 
 use clap::Parser;
 use cli::{BenchWhat, Cli, Cmd};
-use schemas::scene::{Scene, SceneError};
+use schemas::scene::Scene;
 use std::process::ExitCode;
 
 /// Exit code of a run that failed (a node died, a solver diverged, a timeout).
@@ -178,41 +178,10 @@ fn main() -> ExitCode {
     }
 }
 
-/// Resolve, parse, override and validate a scene, including what only the orchestrator knows:
-/// which solvers are built in.
+/// Resolve, parse, override and validate a scene.
 fn load(arg: &str, overrides: &[String]) -> Result<(String, Scene), String> {
     let (source, text) = scenes::resolve(arg)?;
     let scene = Scene::load(&source, &text, overrides).map_err(|e| e.to_string())?;
-    let m = &scene.membrane;
-    if scene.has_fluid() && !fluid_node::SOLVER_NAMES.contains(&scene.fluid.solver.as_str()) {
-        let e = SceneError {
-            file: source,
-            key: "fluid.solver".into(),
-            problem: format!(
-                "unknown fluid solver `{}`; built-in: {}",
-                scene.fluid.solver,
-                fluid_node::SOLVER_NAMES.join(", ")
-            ),
-        };
-        return Err(e.to_string());
-    }
-    if scene.has_membrane()
-        && m.command.is_empty()
-        && !scene.surface()
-        && !membrane_node::SOLVER_NAMES.contains(&m.solver.as_str())
-    {
-        let e = SceneError {
-            file: source,
-            key: "membrane.solver".into(),
-            problem: format!(
-                "unknown membrane solver `{}`; built-in: {}, {}, or name an outside one with membrane.command",
-                m.solver,
-                membrane_node::SOLVER_NAMES.join(", "),
-                schemas::scene::SURFACE_SOLVER
-            ),
-        };
-        return Err(e.to_string());
-    }
     Ok((source, scene))
 }
 

@@ -206,8 +206,12 @@ fn drive(
         };
         let wall = step_start.elapsed().as_secs_f64();
         if let Some(rec) = &record {
-            let membrane_energy = membrane.as_ref().map_or(Ok(0.0), |m| m.view().map(|s| s.scalars.energy))?;
-            let kinetic = fluid.as_ref().map_or(Ok(0.0), |f| f.view().map(|s| s.scalars.kinetic_energy))?;
+            let membrane_energy = membrane
+                .as_ref()
+                .map_or(Ok(0.0), |m| m.view().map(|s| s.scalars.energy))?;
+            let kinetic = fluid
+                .as_ref()
+                .map_or(Ok(0.0), |f| f.view().map(|s| s.scalars.kinetic_energy))?;
             let energy = membrane_energy + kinetic;
             let exchange: f64 = stats.exchange_seconds[exchanged..].iter().sum();
             stats.record_coupling(rec);
@@ -567,7 +571,9 @@ impl FluidSide {
                     // the lattice column nearest marked_x: within half a spacing of it
                     let half = 0.5 * self.spacing;
                     self.marked = (0..fields.x.len())
-                        .filter(|&i| Kind::from_code(fields.kind[i]) == Some(Kind::Fluid) && (fields.x[i] - mx).abs() <= half)
+                        .filter(|&i| {
+                            Kind::from_code(fields.kind[i]) == Some(Kind::Fluid) && (fields.x[i] - mx).abs() <= half
+                        })
                         .map(|i| fields.id[i] as u32)
                         .collect();
                 }

@@ -2,7 +2,7 @@
 //!
 //! ```toml
 //! [fluid]
-//! solver = "mps"            # "none" (default), "mps", "mps-hs-hl"
+//! solver = "mps"            # "none" (default), "mps", "mps-hs-hl", "hydrostatic"
 //! spacing = 0.005           # l0, the lattice spacing of the particles
 //! gravity = [0.0, -9.81]
 //! [[fluid.blocks]]          # fluid rectangles, filled on the lattice
@@ -32,8 +32,66 @@ use crate::speed::SpeedModel;
 use crate::scene::{Check, SceneError};
 use serde::{Deserialize, Serialize};
 
-/// The solver names a scene may give (`none` runs no fluid).
-pub const FLUID_SOLVERS: &[&str] = &["mps", "mps-hs-hl"];
+/// `fluid.solver`: which fluid, if any; a scene spells it by [`FluidSolverKind::name`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "&'static str")]
+pub enum FluidSolverKind {
+    /// No fluid (the default).
+    None,
+    /// MPS after Koshizuka & Oka (1996).
+    Mps,
+    /// The low-noise MPS variant (higher-order source and Laplacian, after Khayyer & Gotoh).
+    MpsHsHl,
+    /// The pressure of a liquid at rest under the membrane, p = p0 + rho g . (x, y), with p0
+    /// absorbed by the membrane's multiplier: computed by the orchestrator, no fluid process.
+    Hydrostatic,
+}
+
+impl FluidSolverKind {
+    pub const ALL: [Self; 4] = [Self::None, Self::Mps, Self::MpsHsHl, Self::Hydrostatic];
+    /// The particle solvers: what a fluid process runs.
+    pub const PARTICLES: [Self; 2] = [Self::Mps, Self::MpsHsHl];
+
+    /// The name in scene files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::None => "none",
+            Self::Mps => "mps",
+            Self::MpsHsHl => "mps-hs-hl",
+            Self::Hydrostatic => "hydrostatic",
+        }
+    }
+
+    /// Names, comma separated.
+    pub fn names(kinds: &[Self]) -> String {
+        kinds.iter().map(|k| k.name()).collect::<Vec<_>>().join(", ")
+    }
+}
+
+impl std::fmt::Display for FluidSolverKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.pad(self.name())
+    }
+}
+
+impl TryFrom<String> for FluidSolverKind {
+    type Error = String;
+
+    fn try_from(name: String) -> Result<Self, String> {
+        Self::ALL.into_iter().find(|k| k.name() == name).ok_or_else(|| {
+            format!(
+                "unknown fluid solver `{name}`; expected one of {}",
+                Self::names(&Self::ALL)
+            )
+        })
+    }
+}
+
+impl From<FluidSolverKind> for &'static str {
+    fn from(kind: FluidSolverKind) -> Self {
+        kind.name()
+    }
+}
 
 /// The most particles a scene may ask for (fluid and boundary, estimated before any is made).
 pub const MAX_PARTICLES: usize = 5_000_000;
@@ -53,9 +111,8 @@ pub const VISCOUS_NUMBER: f64 = 0.2;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FluidSection {
-    /// `none` (default): no fluid process. `mps`: Koshizuka & Oka (1996). `mps-hs-hl`: the
-    /// low-noise variant (higher-order source and Laplacian, after Khayyer & Gotoh).
-    pub solver: String,
+    /// Default `none`: no fluid process.
+    pub solver: FluidSolverKind,
     /// Particle spacing l0 (length). Default 0.01.
     pub spacing: f64,
     /// Density. Default 1000 (water, SI).
@@ -249,7 +306,7 @@ pub struct WallSpec {
 impl Default for FluidSection {
     fn default() -> Self {
         Self {
-            solver: "none".into(),
+            solver: FluidSolverKind::None,
             spacing: 0.01,
             rho: 1000.0,
             mu: 1e-3,
@@ -389,7 +446,7 @@ pub struct StepLimits {
 impl FluidSection {
     /// Whether a fluid takes part.
     pub fn enabled(&self) -> bool {
-        self.solver != "none"
+        self.solver != FluidSolverKind::None
     }
 
     /// Total boundary layers (one wall layer, the rest dummies) for the radii.
@@ -536,22 +593,11 @@ impl FluidSection {
         Ok(())
     }
 
-    /// Check the values the types cannot. Solver names are checked here too (the fluid
-    /// solvers are a fixed set, [`FLUID_SOLVERS`]).
+    /// Check the values the types cannot.
     pub fn validate(&self, file: &str) -> Result<(), SceneError> {
         let check = Check::new(file);
         if !self.enabled() {
             return Ok(());
-        }
-        if !FLUID_SOLVERS.contains(&self.solver.as_str()) {
-            return check.fail(
-                "fluid.solver",
-                format!(
-                    "unknown fluid solver `{}`; expected none, {}",
-                    self.solver,
-                    FLUID_SOLVERS.join(", ")
-                ),
-            );
         }
         let l0 = self.spacing;
         check.positive("fluid.spacing", l0)?;

@@ -3,7 +3,7 @@
 //! Loading goes text -> TOML table -> `--set` overrides -> typed [`Scene`] -> [`Scene::validate`].
 //! Every error names the file and the dotted key, so that a user can find the line to fix.
 
-use crate::fluid_scene::FluidSection;
+use crate::fluid_scene::{FluidSection, FluidSolverKind};
 use crate::formula::Formula;
 use crate::speed::{self, SpeedModel};
 use serde::{Deserialize, Serialize};
@@ -33,12 +33,75 @@ pub fn angle_args(x: f64, length: f64) -> [f64; 3] {
     [x, length, std::f64::consts::PI]
 }
 
-/// `fluid.solver` for the pressure of a liquid at rest, p = p0 + rho g . (x, y), with p0
-/// absorbed by the membrane's multiplier: no fluid process runs.
-pub const HYDROSTATIC: &str = "hydrostatic";
+/// `membrane.solver`: a built-in membrane solver, none, or the name an outside solver
+/// (`membrane.command`) goes by; a scene spells it by [`MembraneSolverKind::name`].
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(from = "String", into = "String")]
+pub enum MembraneSolverKind {
+    /// No membrane process.
+    None,
+    /// Discrete Morse flow, each step's minimisation by descent.
+    DmfDescent,
+    /// Discrete Morse flow, each step's minimiser solved for exactly (the default).
+    DmfExact,
+    /// The average-acceleration (Newmark) scheme: conserves the energy.
+    DmfNewmark,
+    /// A droplet's surface membrane over a floor (eta >= 0, Young's contact angle).
+    DmfSurface,
+    /// Not built in: the name of the solver `membrane.command` runs.
+    Outside(String),
+}
 
-/// `membrane.solver` for a droplet's surface membrane.
-pub const SURFACE_SOLVER: &str = "dmf-surface";
+impl MembraneSolverKind {
+    /// What `membrane_node::build` makes from the membrane's parameters alone (`dmf-surface`
+    /// also needs the scene's surface section).
+    pub const WAVE_SOLVERS: [Self; 3] = [Self::DmfDescent, Self::DmfExact, Self::DmfNewmark];
+    /// The membrane solvers built in.
+    pub const BUILT_IN: [Self; 4] = [Self::DmfDescent, Self::DmfExact, Self::DmfNewmark, Self::DmfSurface];
+
+    /// The name in scene files.
+    pub fn name(&self) -> &str {
+        match self {
+            Self::None => "none",
+            Self::DmfDescent => "dmf-descent",
+            Self::DmfExact => "dmf-exact",
+            Self::DmfNewmark => "dmf-newmark",
+            Self::DmfSurface => "dmf-surface",
+            Self::Outside(name) => name,
+        }
+    }
+
+    /// The kind a scene's name stands for: an unknown one is an outside solver's.
+    pub fn from_name(name: &str) -> Self {
+        std::iter::once(Self::None)
+            .chain(Self::BUILT_IN)
+            .find(|k| k.name() == name)
+            .unwrap_or_else(|| Self::Outside(name.into()))
+    }
+
+    /// Names, comma separated.
+    pub fn names(kinds: &[Self]) -> String {
+        kinds.iter().map(|k| k.name()).collect::<Vec<_>>().join(", ")
+    }
+}
+
+impl fmt::Display for MembraneSolverKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.pad(self.name())
+    }
+}
+
+impl From<String> for MembraneSolverKind {
+    fn from(name: String) -> Self {
+        Self::from_name(&name)
+    }
+}
+
+impl From<MembraneSolverKind> for String {
+    fn from(kind: MembraneSolverKind) -> Self {
+        kind.name().to_string()
+    }
+}
 
 /// The largest membrane a scene may ask for: beyond it the per-step arrays and the shared
 /// memory segments alone pass a gigabyte.
@@ -82,8 +145,8 @@ pub enum BoundaryKind {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MembraneSection {
-    /// `dmf-exact` (default), `dmf-descent`, `dmf-newmark`, or `none` (no membrane process).
-    pub solver: String,
+    /// Default `dmf-exact`.
+    pub solver: MembraneSolverKind,
     /// Length L of the membrane, x in [0, L]. Default 1.
     pub length: f64,
     /// Number of P1 elements. Default 240.
@@ -172,7 +235,7 @@ impl SurfaceSection {
 impl Default for MembraneSection {
     fn default() -> Self {
         Self {
-            solver: "dmf-exact".into(),
+            solver: MembraneSolverKind::DmfExact,
             length: 1.0,
             elements: 240,
             sigma: 1.0,
@@ -390,26 +453,26 @@ impl Scene {
 
     /// Whether a membrane process takes part.
     pub fn has_membrane(&self) -> bool {
-        self.membrane.solver != "none"
+        self.membrane.solver != MembraneSolverKind::None
     }
 
     /// Whether a fluid process takes part (`hydrostatic` needs none).
     pub fn has_fluid(&self) -> bool {
-        self.fluid.solver != "none" && !self.hydrostatic()
+        self.fluid.solver != FluidSolverKind::None && !self.hydrostatic()
     }
 
     /// Whether the fluid is the pressure of a liquid at rest, computed without a process.
     pub fn hydrostatic(&self) -> bool {
-        self.fluid.solver == HYDROSTATIC
+        self.fluid.solver == FluidSolverKind::Hydrostatic
     }
 
     /// Whether the membrane is a droplet's surface (eta >= 0 over a floor).
     pub fn surface(&self) -> bool {
-        self.membrane.solver == SURFACE_SOLVER
+        self.membrane.solver == MembraneSolverKind::DmfSurface
     }
 
-    /// Check values the types cannot: signs, ranges, formulas. Solver names are checked by the
-    /// orchestrator, which knows the built-in solvers.
+    /// Check values the types cannot: signs, ranges, formulas, and that a membrane solver
+    /// that is not built in comes with the command that runs it.
     pub fn validate(&self, file: &str) -> Result<(), SceneError> {
         let check = Check::new(file);
         check.positive("time.dt", self.time.dt)?;
@@ -434,6 +497,15 @@ impl Scene {
         check.positive("run.timeout", self.run.timeout)?;
         if self.has_membrane() {
             let m = &self.membrane;
+            if let (MembraneSolverKind::Outside(name), true) = (&m.solver, m.command.is_empty()) {
+                return check.fail(
+                    "membrane.solver",
+                    format!(
+                        "unknown membrane solver `{name}`; built-in: {}, or name an outside one with membrane.command",
+                        MembraneSolverKind::names(&MembraneSolverKind::BUILT_IN)
+                    ),
+                );
+            }
             check.positive("membrane.length", m.length)?;
             check.positive("membrane.sigma", m.sigma)?;
             check.positive("membrane.gamma", m.gamma)?;
@@ -923,7 +995,7 @@ mod tests {
         )
         .unwrap();
         assert_eq!(s.membrane.sigma, 0.5);
-        assert_eq!(s.membrane.solver, "dmf-newmark");
+        assert_eq!(s.membrane.solver.name(), "dmf-newmark");
     }
 
     #[test]

@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 use membrane_node::{build, Boundary, DescentOptions, MembraneParams, MembraneSolver};
+use schemas::scene::MembraneSolverKind;
 
 pub const KINDS: [&str; 3] = ["dmf-descent", "dmf-exact", "dmf-newmark"];
 
@@ -26,7 +27,8 @@ pub fn nodes(p: &MembraneParams) -> Vec<f64> {
 }
 
 pub fn solver(kind: &str, p: &MembraneParams, eta0: &[f64], eta_t0: &[f64], load0: &[f64]) -> Box<dyn MembraneSolver> {
-    build(kind, p, DescentOptions::default(), eta0, eta_t0, load0).unwrap_or_else(|e| panic!("building {kind}: {e}"))
+    build(&MembraneSolverKind::from_name(kind), p, DescentOptions::default(), eta0, eta_t0, load0)
+        .unwrap_or_else(|e| panic!("building {kind}: {e}"))
 }
 
 /// An asymmetric shape with curvature everywhere, so lambda and every mode are active.
