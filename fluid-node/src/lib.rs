@@ -22,4 +22,4 @@ pub mod validation;
 pub use check::{check_scene, load_scene};
 pub use diagnostics::{StageTimes, StepDiagnostics};
 pub use particles::{Kind, Particles};
-pub use solver::{build, build_coupled, FluidError, FluidSolver, FluidState, SOLVER_NAMES};
+pub use solver::{build, build_coupled, FluidError, FluidSolver, FluidState};
