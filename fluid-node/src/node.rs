@@ -15,8 +15,7 @@ use schemas::wire::{layout, Command, Reply, ReplyKind, FLAG_SNAPSHOT, PROTOCOL_V
 /// The node runs on a worker of its thread pool (RAYON_NUM_THREADS, or one per core), not
 /// beside it: from outside, every parallel loop hands its work over and the pool's threads,
 /// idling between loops, would compete for the cores with the pressure solve's two lanes,
-/// which meet at a spin barrier (coupled glass, 2 cores: the solve took 6.4 ms a step on two
-/// threads against 2.4 on one).
+/// which meet at a spin barrier (measured in docs/design-notes.md).
 pub fn run(args: &NodeArgs) -> i32 {
     let outcome = match rayon::ThreadPoolBuilder::new().build() {
         Ok(pool) => pool.install(|| start(args)),

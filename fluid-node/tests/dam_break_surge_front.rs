@@ -32,7 +32,7 @@ box = [0.0, {len}, 0.0, {h2}]
         h2 = 3.0 * A
     );
     let (scene, mut f) = fluid(&text, &[]);
-    let run = fluid_node::validation::dam_break_front(f.as_mut(), A, scene.time.dt, |_, _| {})
+    let run = fluid_node::measure::validation::dam_break_front(f.as_mut(), A, scene.time.dt, |_, _| {})
         .unwrap_or_else(|e| panic!("{solver}: {e}"));
     assert!((run.history[0].1 - 1.0).abs() < 1e-9, "the column starts at x = a");
     for &(t, z, zs) in &run.error.points {

@@ -51,7 +51,7 @@ fn run(solver: &str) -> (f64, f64, f64) {
             }
         }
         if f.time() > 0.5 {
-            let (ps, rs, _) = fluid_node::validation::bottom_pressure(p, l0, rho, G, H);
+            let (ps, rs, _) = fluid_node::measure::validation::bottom_pressure(p, l0, rho, G, H);
             p_sum += ps;
             ref_sum += rs;
         }
@@ -97,7 +97,7 @@ fn hydrostatic_pressure_mps_within_2_percent() {
 #[test]
 fn low_noise_solver_is_at_least_twice_as_quiet_as_standard_mps() {
     use schemas::fluid_scene::FluidSolverKind;
-    let noise = |solver: FluidSolverKind| match fluid_node::bench::hydrostatic(solver) {
+    let noise = |solver: FluidSolverKind| match fluid_node::measure::bench::hydrostatic(solver) {
         Ok(n) => n.std_over_rho_g_h,
         Err(e) => panic!("{solver}: {e}"),
     };

@@ -100,7 +100,7 @@ pub fn membrane(steps: usize) -> Result<Outcome, String> {
 }
 
 /// `cosim bench fluid`: the dam break and the hydrostatic tank in-process
-/// (`fluid_node::bench::report`), each run's progress on stderr.
+/// (`fluid_node::measure::bench::report`), each run's progress on stderr.
 pub fn fluid(resolutions: &[usize], full: bool) -> Result<Outcome, String> {
     let mut current: Option<(String, crate::progress::Progress)> = None;
     let mut progress = |label: &str, t: f64, t_end: f64| {
@@ -116,7 +116,7 @@ pub fn fluid(resolutions: &[usize], full: bool) -> Result<Outcome, String> {
             p.update((t * 1e3).round() as u64, || format!("t = {t:.3} s"));
         }
     };
-    let result = fluid_node::bench::report(resolutions, full, &mut |l| println!("{l}"), &mut progress);
+    let result = fluid_node::measure::bench::report(resolutions, full, &mut |l| println!("{l}"), &mut progress);
     if let Some((_, p)) = &current {
         p.finish();
     }

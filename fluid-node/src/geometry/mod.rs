@@ -27,8 +27,8 @@ pub struct Geometry {
 /// An `under_membrane` block's lattice points: of those whose centre lies under y = eta0(x),
 /// the deepest, as many as the block's area under eta0 holds particles (rounded). Counting
 /// every centre under a curved eta0 overfills it by about a row's worth at a drop's edges
-/// (+1.3 % for a parabola drop twenty spacings wide), and the membrane, which keeps its own
-/// volume, would then squeeze a liquid that cannot be squeezed.
+/// (docs/fluid.md, filling the drop), and the membrane, which keeps its own volume, would then
+/// squeeze a liquid that cannot be squeezed.
 fn under_membrane(
     section: &FluidSection,
     b: &schemas::fluid_scene::FluidBlock,

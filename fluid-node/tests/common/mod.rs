@@ -1,7 +1,7 @@
 //! Shared helpers of the fluid tests: scenes from TOML text, run loops, measurements.
 #![allow(dead_code, unused_imports)]
 
-pub use fluid_node::validation::{fluid_indices, martin_moyce, surge_front, G};
+pub use fluid_node::measure::validation::{fluid_indices, martin_moyce, surge_front, G};
 use fluid_node::{build, FluidSolver};
 use schemas::scene::Scene;
 

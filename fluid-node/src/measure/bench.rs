@@ -95,7 +95,7 @@ fn dam_break_run(
         let particles = fluid.particles().len();
         let nfluid = fluid.particles().count(crate::Kind::Fluid);
         let (mut stages, mut steps, mut iterations, mut seconds) = (StageTimes::default(), 0u64, 0u64, 0.0);
-        let whole = T_LAST / (2.0 * crate::validation::G / A).sqrt() + 2.0 * dt;
+        let whole = T_LAST / (2.0 * crate::measure::validation::G / A).sqrt() + 2.0 * dt;
         let t_end = if front { whole } else { t_end.unwrap_or(whole) };
         let mut each = |d: &crate::StepDiagnostics, s: f64| {
             stages.add(&d.stages);
@@ -106,7 +106,7 @@ fn dam_break_run(
         };
         let mut error = None;
         if front {
-            let run = crate::validation::dam_break_front(fluid.as_mut(), A, dt, &mut each)?;
+            let run = crate::measure::validation::dam_break_front(fluid.as_mut(), A, dt, &mut each)?;
             error = Some(run.error.rms);
         } else {
             while fluid.time() < t_end - 1e-12 {
@@ -223,7 +223,7 @@ pub fn report(
 }
 
 /// The hydrostatic case of tests/hydrostatic_pressure.rs, with the bottom-pressure noise.
-pub fn hydrostatic(solver: FluidSolverKind) -> Result<crate::validation::HydrostaticNoise, FluidError> {
+pub fn hydrostatic(solver: FluidSolverKind) -> Result<crate::measure::validation::HydrostaticNoise, FluidError> {
     hydrostatic_with(solver, &mut |_, _| {})
 }
 
@@ -231,7 +231,7 @@ pub fn hydrostatic(solver: FluidSolverKind) -> Result<crate::validation::Hydrost
 fn hydrostatic_with(
     solver: FluidSolverKind,
     progress: &mut dyn FnMut(f64, f64),
-) -> Result<crate::validation::HydrostaticNoise, FluidError> {
+) -> Result<crate::measure::validation::HydrostaticNoise, FluidError> {
     let (w, depth) = (0.1, 0.2);
     let section = FluidSection {
         solver,
@@ -251,5 +251,5 @@ fn hydrostatic_with(
     let dt = 5e-4;
     let mut fluid = build(&section, dt)?;
     let rho = section.rho;
-    crate::validation::hydrostatic_noise(fluid.as_mut(), rho, depth, dt, 0.5, 1.0, progress)
+    crate::measure::validation::hydrostatic_noise(fluid.as_mut(), rho, depth, dt, 0.5, 1.0, progress)
 }

@@ -8,7 +8,7 @@ use crate::solver::{FluidError, FluidSolver};
 pub const G: f64 = 9.81;
 
 /// Martin & Moyce (1952), (T, Z): surge front Z = x/a against T = t sqrt(2 g / a).
-const MARTIN_MOYCE_CSV: &str = include_str!("../data/martin_moyce_1952_surge_front.csv");
+const MARTIN_MOYCE_CSV: &str = include_str!("../../data/martin_moyce_1952_surge_front.csv");
 
 /// Indices of the fluid particles.
 pub fn fluid_indices(p: &Particles) -> Vec<usize> {
