@@ -356,6 +356,35 @@ fn an_outside_node_command_is_what_runs() {
     assert!(stderr.contains("/nonexistent/solver"), "{stderr}");
 }
 
+/// `fluid.command` runs that program as the fluid: here cosim's own fluid node, started the
+/// way an outside one is, which must give the built-in run's membrane bit for bit.
+#[test]
+fn an_outside_fluid_command_is_what_runs_and_matches_the_built_in_fluid() {
+    let exe = env!("CARGO_BIN_EXE_cosim");
+    let run = |name: &str, extra: &[&str]| {
+        let out = out_file(name);
+        let mut args = vec!["run", "glass", "--quiet", "--set", "time.t_end=0.05", "--out", out.to_str().unwrap()];
+        for e in extra {
+            args.extend(["--set", e]);
+        }
+        run_ok(&args);
+        states(&out)
+    };
+    let cmd = format!("fluid.command=[\"{exe}\", \"node\", \"fluid\"]");
+    let (built_in, outside) = (run("glass-built-in", &[]), run("glass-outside-fluid", &[&cmd]));
+    assert_eq!(built_in.len(), outside.len());
+    assert!(built_in.len() > 2, "{}", built_in.len());
+    for (a, b) in built_in.iter().zip(&outside) {
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!((a.step, bits(&a.eta), bits(&a.eta_t)), (b.step, bits(&b.eta), bits(&b.eta_t)));
+    }
+
+    let out = out_file("glass-missing-fluid");
+    let missing = "fluid.command=[\"/nonexistent/fluid\"]";
+    let stderr = run_fails(&["run", "glass", "--quiet", "--set", missing, "--out", out.to_str().unwrap()]);
+    assert!(stderr.contains("/nonexistent/fluid") && stderr.contains("fluid"), "{stderr}");
+}
+
 #[test]
 fn a_killed_orchestrator_leaves_a_readable_log_and_no_orphan_node() {
     let out = out_file("orchestrator-killed");

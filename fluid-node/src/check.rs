@@ -14,7 +14,7 @@ use schemas::scene::{membrane_args, BoundaryKind, Check, Scene, SceneError, MEMB
 /// passes): the fluid's lattice against its walls and periodic range ([`check_fluid`]), the
 /// fixed time step, and a coupled fluid's lattice against the membrane.
 pub fn check_scene(scene: &Scene, file: &str) -> Result<(), SceneError> {
-    if !scene.has_fluid() {
+    if !scene.has_fluid() || scene.fluid.outside() {
         return Ok(());
     }
     check_fluid(&scene.fluid, file)?;

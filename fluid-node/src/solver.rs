@@ -136,10 +136,10 @@ pub fn build_coupled(
         // A coupled fluid's step was checked with the scene, at the speed the membrane gives it.
         crate::speed::validate_step(section, "scene", dt)?;
     }
-    Ok(match section.solver {
+    Ok(match &section.solver {
         FluidSolverKind::Mps => Box::new(Mps::new(Standard, section, interface)?),
         FluidSolverKind::MpsHsHl => Box::new(Mps::new(HsHl, section, interface)?),
-        other @ (FluidSolverKind::None | FluidSolverKind::Hydrostatic) => {
+        other @ (FluidSolverKind::None | FluidSolverKind::Hydrostatic | FluidSolverKind::Outside(_)) => {
             return Err(FluidError::Invalid(format!(
                 "fluid solver `{other}` runs no particles; expected one of {}",
                 FluidSolverKind::names(&FluidSolverKind::PARTICLES)

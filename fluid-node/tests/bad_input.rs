@@ -177,7 +177,7 @@ fn other_mistakes_are_named() {
     expect(
         &format!("{}{good}{TANK}", BASE.replace("\"mps\"", "\"sph\"")),
         "fluid.solver",
-        &["unknown fluid solver"],
+        &["unknown fluid solver `sph`", "fluid.command"],
     );
     expect(BASE, "fluid.blocks", &["at least one block"]);
     expect(

@@ -40,7 +40,7 @@ fn run_on(threads: usize, solver: &str, steps: usize) -> fluid_node::FluidState 
 
 #[test]
 fn particle_count_and_fluid_mass_never_change() {
-    for solver in FluidSolverKind::PARTICLES.map(FluidSolverKind::name) {
+    for solver in FluidSolverKind::PARTICLES.iter().map(FluidSolverKind::name) {
         let (scene, mut f) = fluid(DAM, &[&format!("fluid.solver=\"{solver}\"")]);
         let count = |f: &dyn fluid_node::FluidSolver| {
             let p = f.particles();
@@ -68,7 +68,7 @@ fn particle_count_and_fluid_mass_never_change() {
 
 #[test]
 fn one_and_two_threads_give_identical_results() {
-    for solver in FluidSolverKind::PARTICLES.map(FluidSolverKind::name) {
+    for solver in FluidSolverKind::PARTICLES.iter().map(FluidSolverKind::name) {
         let a = run_on(1, solver, 60);
         let b = run_on(2, solver, 60);
         assert!(a.time > 0.059, "the run advanced");

@@ -97,7 +97,7 @@ fn hydrostatic_pressure_mps_within_2_percent() {
 #[test]
 fn low_noise_solver_is_at_least_twice_as_quiet_as_standard_mps() {
     use schemas::fluid_scene::FluidSolverKind;
-    let noise = |solver: FluidSolverKind| match fluid_node::measure::bench::hydrostatic(solver) {
+    let noise = |solver: FluidSolverKind| match fluid_node::measure::bench::hydrostatic(solver.clone()) {
         Ok(n) => n.std_over_rho_g_h,
         Err(e) => panic!("{solver}: {e}"),
     };

@@ -63,7 +63,13 @@ impl Stats {
         if count != count0 {
             self.max_mass_change = f64::INFINITY;
         }
-        self.max_mass_change = self.max_mass_change.max(((mass - mass0) / mass0).abs());
+        // A fluid without particles (an outside one may have none) reports no mass.
+        let change = match (mass0 == 0.0, mass == 0.0) {
+            (false, _) => ((mass - mass0) / mass0).abs(),
+            (true, true) => 0.0,
+            (true, false) => f64::INFINITY,
+        };
+        self.max_mass_change = self.max_mass_change.max(change);
         if step > 0 {
             self.ppe_iterations += s.ppe_iterations;
             self.max_courant = self.max_courant.max(s.courant);
@@ -198,7 +204,9 @@ impl Summary {
                 m.energy_end,
             );
         }
-        if let Some(f) = &self.fluid {
+        if let Some(f) = self.fluid.as_ref().filter(|f| f.fluid_particles == 0) {
+            p += &format!(" Fluid: no particles, {:.1} us per step.", per_step(f.solve_seconds));
+        } else if let Some(f) = &self.fluid {
             p += &format!(
                 " Fluid: {} particles, {:.1} us per step ({:.2e} particle-steps/s), {:.1} pressure iterations per step, Courant number at most {:.3}, mass change {:.1e}.",
                 f.fluid_particles,

@@ -131,7 +131,7 @@ fn drive(
     let n = if scene.coupled() { scene.membrane_x().len() } else { 0 };
     let mut fluid = match scene.has_fluid() {
         true => Some(FluidSide::start(
-            start_node("fluid", &[], layout::fluid_in_len(n).max(1))?,
+            start_node("fluid", &scene.fluid.command, layout::fluid_in_len(n).max(1))?,
             scene,
             n,
         )?),
@@ -482,8 +482,13 @@ impl FluxPeriods {
 impl FluidSide {
     fn start(link: NodeLink, scene: &Scene, n: usize) -> Result<Self, String> {
         let hello = (link.x.len() == layout::FluidHello::LEN).then(|| layout::FluidHello::read_from(&link.x));
-        let Some(hello) = hello.filter(|h| h.particles as usize != 0) else {
-            return Err("the fluid node's hello does not carry its particle count".into());
+        let Some(hello) = hello.filter(|h| h.particles >= 0.0 && h.particles.fract() == 0.0) else {
+            return Err(format!(
+                "the fluid node's hello carries {} values, not the {} of [{}] (a whole particle count, 0 for a fluid without particles)",
+                link.x.len(),
+                layout::FluidHello::LEN,
+                layout::FluidHello::NAMES.join(", ")
+            ));
         };
         Ok(Self {
             link,

@@ -31,9 +31,10 @@
 use crate::scene::{Check, SceneError};
 use serde::{Deserialize, Serialize};
 
-/// `fluid.solver`: which fluid, if any; a scene spells it by [`FluidSolverKind::name`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(try_from = "String", into = "&'static str")]
+/// `fluid.solver`: which fluid, if any, or the name an outside solver (`fluid.command`) goes
+/// by; a scene spells it by [`FluidSolverKind::name`].
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(from = "String", into = "String")]
 pub enum FluidSolverKind {
     /// No fluid (the default).
     None,
@@ -44,21 +45,33 @@ pub enum FluidSolverKind {
     /// The pressure of a liquid at rest under the membrane, p = p0 + rho g . (x, y), with p0
     /// absorbed by the membrane's multiplier: computed by the orchestrator, no fluid process.
     Hydrostatic,
+    /// Not built in: the name of the solver `fluid.command` runs.
+    Outside(String),
 }
 
 impl FluidSolverKind {
-    pub const ALL: [Self; 4] = [Self::None, Self::Mps, Self::MpsHsHl, Self::Hydrostatic];
-    /// The particle solvers: what a fluid process runs.
+    /// The fluids built in.
+    pub const BUILT_IN: [Self; 3] = [Self::Mps, Self::MpsHsHl, Self::Hydrostatic];
+    /// The particle solvers: what the built-in fluid process runs.
     pub const PARTICLES: [Self; 2] = [Self::Mps, Self::MpsHsHl];
 
     /// The name in scene files.
-    pub fn name(self) -> &'static str {
+    pub fn name(&self) -> &str {
         match self {
             Self::None => "none",
             Self::Mps => "mps",
             Self::MpsHsHl => "mps-hs-hl",
             Self::Hydrostatic => "hydrostatic",
+            Self::Outside(name) => name,
         }
+    }
+
+    /// The kind a scene's name stands for: an unknown one is an outside solver's.
+    pub fn from_name(name: &str) -> Self {
+        std::iter::once(Self::None)
+            .chain(Self::BUILT_IN)
+            .find(|k| k.name() == name)
+            .unwrap_or_else(|| Self::Outside(name.into()))
     }
 
     /// Names, comma separated.
@@ -73,22 +86,15 @@ impl std::fmt::Display for FluidSolverKind {
     }
 }
 
-impl TryFrom<String> for FluidSolverKind {
-    type Error = String;
-
-    fn try_from(name: String) -> Result<Self, String> {
-        Self::ALL.into_iter().find(|k| k.name() == name).ok_or_else(|| {
-            format!(
-                "unknown fluid solver `{name}`; expected one of {}",
-                Self::names(&Self::ALL)
-            )
-        })
+impl From<String> for FluidSolverKind {
+    fn from(name: String) -> Self {
+        Self::from_name(&name)
     }
 }
 
-impl From<FluidSolverKind> for &'static str {
+impl From<FluidSolverKind> for String {
     fn from(kind: FluidSolverKind) -> Self {
-        kind.name()
+        kind.name().to_string()
     }
 }
 
@@ -104,6 +110,12 @@ pub const DENSITY_RADIUS: f64 = 3.1;
 pub struct FluidSection {
     /// Default `none`: no fluid process.
     pub solver: FluidSolverKind,
+    /// An outside executable (and its arguments) to run instead of the built-in node. It is
+    /// started with `--run ID --role fluid --scene FILE` appended and must speak the protocol
+    /// of `schemas::wire` (docs/protocol.md). Empty (default): the built-in `cosim node fluid`.
+    /// An outside fluid reads the keys it needs from the scene; only `rho`, `mu` and `gravity`
+    /// are checked here.
+    pub command: Vec<String>,
     /// Particle spacing l0 (length). Default 0.01.
     pub spacing: f64,
     /// Density. Default 1000 (water, SI).
@@ -298,6 +310,7 @@ impl Default for FluidSection {
     fn default() -> Self {
         Self {
             solver: FluidSolverKind::None,
+            command: Vec::new(),
             spacing: 0.01,
             rho: 1000.0,
             mu: 1e-3,
@@ -345,6 +358,11 @@ impl FluidSection {
         self.solver != FluidSolverKind::None
     }
 
+    /// Whether an outside program (`fluid.command`) is the fluid.
+    pub fn outside(&self) -> bool {
+        self.enabled() && !self.command.is_empty()
+    }
+
     /// Total boundary layers (one wall layer, the rest dummies) for the radii.
     pub fn boundary_layers(&self) -> usize {
         let need = |r: f64| (r - 1e-9).ceil().max(1.0) as usize;
@@ -360,13 +378,25 @@ impl FluidSection {
         if !self.enabled() {
             return Ok(());
         }
-        let l0 = self.spacing;
-        check.positive("fluid.spacing", l0)?;
+        if let (FluidSolverKind::Outside(name), true) = (&self.solver, self.command.is_empty()) {
+            return check.fail(
+                "fluid.solver",
+                format!(
+                    "unknown fluid solver `{name}`; built-in: {}, or name an outside one with fluid.command",
+                    FluidSolverKind::names(&FluidSolverKind::BUILT_IN)
+                ),
+            );
+        }
         check.positive("fluid.rho", self.rho)?;
         check.non_negative("fluid.mu", self.mu)?;
         if !self.gravity.iter().all(|g| g.is_finite()) {
             return check.fail("fluid.gravity", format!("must be finite, got {:?}", self.gravity));
         }
+        if self.outside() {
+            return Ok(());
+        }
+        let l0 = self.spacing;
+        check.positive("fluid.spacing", l0)?;
         for (key, r) in [
             ("fluid.r_e", self.r_e),
             ("fluid.r_e_laplacian", self.r_e_laplacian),

@@ -716,6 +716,11 @@ impl Scene {
             );
         }
         let (m, f) = (&self.membrane, &self.fluid);
+        if f.outside() {
+            // What fits the built-in fluid's particles to the membrane is the outside fluid's
+            // own business.
+            return Ok(());
+        }
         let columns = m.length / f.spacing;
         if (columns - columns.round()).abs() > 1e-6 * columns.max(1.0) {
             return check.fail(

@@ -84,7 +84,7 @@ fn dam_break_run(
     front: bool,
     progress: &mut (dyn FnMut(f64, f64) + Send),
 ) -> Result<(BenchRow, Option<f64>), FluidError> {
-    let section = dam_break_section(solver, resolution);
+    let section = dam_break_section(solver.clone(), resolution);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads.max(1))
         .build()
@@ -174,9 +174,9 @@ pub fn report(
                 let label = format!("bench fluid {solver} a/{r} {threads} thread{}", if threads == 1 { "" } else { "s" });
                 let mut tick = |t: f64, t_end: f64| progress(&label, t, t_end);
                 let (row, e) = if short {
-                    dam_break_run(solver, r, threads, Some(SHORT_WINDOW), false, &mut tick)?
+                    dam_break_run(solver.clone(), r, threads, Some(SHORT_WINDOW), false, &mut tick)?
                 } else {
-                    dam_break_run(solver, r, threads, None, threads == 1, &mut tick)?
+                    dam_break_run(solver.clone(), r, threads, None, threads == 1, &mut tick)?
                 };
                 if e.is_some() {
                     err = e;
@@ -213,7 +213,7 @@ pub fn report(
     line("\nHydrostatic tank (0.1 m wide, H = 0.2 m, spacing 5 mm, dt 5e-4, sampled over t in [0.5, 1] s):");
     for solver in FluidSolverKind::PARTICLES {
         let label = format!("bench fluid hydrostatic {solver}");
-        let n = hydrostatic_with(solver, &mut |t, t_end| progress(&label, t, t_end))?;
+        let n = hydrostatic_with(solver.clone(), &mut |t, t_end| progress(&label, t, t_end))?;
         line(&format!(
             "{:<10} bottom pressure / rho g (H - y) = {:.4}   std / rho g H = {:.3e}   ({} samples)",
             solver, n.ratio, n.std_over_rho_g_h, n.samples
