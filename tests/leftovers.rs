@@ -4,37 +4,8 @@
 //! binary with one test: cargo runs test binaries one after another, so no other run adds
 //! files while this one looks. (The tests themselves write only under target/.)
 
-use std::collections::BTreeSet;
-use std::path::Path;
-
 mod common;
 use common::*;
-
-/// Every iceoryx2 file (shared-memory segments, service and node records) that exists now.
-fn iceoryx_files() -> BTreeSet<String> {
-    fn walk(dir: &Path, out: &mut BTreeSet<String>) {
-        let Ok(entries) = std::fs::read_dir(dir) else { return };
-        for e in entries.flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                walk(&p, out);
-            } else if p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("iox2_")) {
-                out.insert(p.display().to_string());
-            }
-        }
-    }
-    let mut out = BTreeSet::new();
-    walk(Path::new("/dev/shm"), &mut out);
-    walk(Path::new("/tmp/iceoryx2"), &mut out);
-    out
-}
-
-fn assert_nothing_left(what: &str, shm: &BTreeSet<String>, temp: &BTreeSet<String>) {
-    let shm_left: Vec<String> = iceoryx_files().difference(shm).cloned().collect();
-    assert!(shm_left.is_empty(), "{what}: shared memory left behind: {shm_left:?}");
-    let temp_left: Vec<String> = cosim_temp_entries().difference(temp).cloned().collect();
-    assert!(temp_left.is_empty(), "{what}: left in {}: {temp_left:?}", std::env::temp_dir().display());
-}
 
 #[test]
 fn runs_leave_no_shared_memory_and_no_temporary_files_on_any_ending() {

@@ -2,6 +2,7 @@
 //! stream and the process table.
 #![allow(dead_code)] // each test binary uses its own part
 
+use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
@@ -30,7 +31,7 @@ pub fn scratch() -> &'static Path {
 
 /// The `cosim*` entries of the system's temporary directory (runs and benchmarks make their
 /// folders there and must remove them).
-pub fn cosim_temp_entries() -> std::collections::BTreeSet<String> {
+pub fn cosim_temp_entries() -> BTreeSet<String> {
     std::fs::read_dir(std::env::temp_dir())
         .map(|d| {
             d.flatten()
@@ -41,29 +42,71 @@ pub fn cosim_temp_entries() -> std::collections::BTreeSet<String> {
         .unwrap_or_default()
 }
 
+/// Every iceoryx2 file (shared-memory segments, service and node records) that exists now.
+pub fn iceoryx_files() -> BTreeSet<String> {
+    fn walk(dir: &Path, out: &mut BTreeSet<String>) {
+        let Ok(entries) = std::fs::read_dir(dir) else { return };
+        for e in entries.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                walk(&p, out);
+            } else if p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("iox2_")) {
+                out.insert(p.display().to_string());
+            }
+        }
+    }
+    let mut out = BTreeSet::new();
+    walk(Path::new("/dev/shm"), &mut out);
+    walk(Path::new("/tmp/iceoryx2"), &mut out);
+    out
+}
+
+/// No iceoryx2 file and no `cosim*` temporary entry beyond those of `shm` and `temp`
+/// (taken before `what` ran).
+pub fn assert_nothing_left(what: &str, shm: &BTreeSet<String>, temp: &BTreeSet<String>) {
+    let shm_left: Vec<String> = iceoryx_files().difference(shm).cloned().collect();
+    assert!(shm_left.is_empty(), "{what}: shared memory left behind: {shm_left:?}");
+    let temp_left: Vec<String> = cosim_temp_entries().difference(temp).cloned().collect();
+    assert!(temp_left.is_empty(), "{what}: left in {}: {temp_left:?}", std::env::temp_dir().display());
+}
+
 pub fn out_file(name: &str) -> PathBuf {
     scratch().join(format!("{name}.mcap"))
 }
 
-/// The Python interpreter of the log-reading tests: a virtual environment under target/
-/// holding tests/python/requirements.txt, made on first use (about a minute, most of it pip
-/// downloading rerun-sdk) and made again when the requirements change, so the test command
-/// needs nothing installed by hand but python3 itself. `COSIM_PYTHON` names the interpreter
-/// to make it from (default `python3`).
-pub fn python() -> Command {
+/// The Python interpreter of the log-reading tests and the outside nodes: a virtual
+/// environment under target/ holding tests/python/requirements.txt (the repository's node
+/// SDK among them), made on first use (about a minute, most of it pip downloading rerun-sdk)
+/// and made again when the requirements change, so the test command needs nothing installed
+/// by hand but python3 itself. `COSIM_PYTHON` names the interpreter to make it from
+/// (default `python3`).
+pub fn python_exe() -> &'static Path {
     static PYTHON: OnceLock<PathBuf> = OnceLock::new();
-    let exe = PYTHON.get_or_init(|| {
+    PYTHON.get_or_init(|| {
         bootstrap_python().unwrap_or_else(|e| panic!("setting up the tests' Python environment: {e}"))
-    });
-    let mut c = Command::new(exe);
+    })
+}
+
+/// [`python_exe`] as a command, without the user's site packages.
+pub fn python() -> Command {
+    let mut c = Command::new(python_exe());
     c.env("PYTHONNOUSERSITE", "1");
     c
 }
 
+/// The repository's root folder.
+pub fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
 fn bootstrap_python() -> Result<PathBuf, String> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let root = repo_root();
     let requirements = root.join("tests/python/requirements.txt");
-    let want = std::fs::read_to_string(&requirements).map_err(|e| format!("{}: {e}", requirements.display()))?;
+    // The SDK is installed editable: only its own requirements call for a new environment.
+    let mut want = String::new();
+    for file in [&requirements, &root.join("python/pyproject.toml")] {
+        want += &std::fs::read_to_string(file).map_err(|e| format!("{}: {e}", file.display()))?;
+    }
     let target = Path::new(env!("CARGO_TARGET_TMPDIR")).parent().expect("target/tmp has a parent");
     let env = target.join("python-env");
     let exe = env.join("bin/python");
@@ -98,7 +141,8 @@ fn bootstrap_python() -> Result<PathBuf, String> {
     run(
         Command::new(&exe)
             .args(["-m", "pip", "install", "--quiet", "--disable-pip-version-check", "-r"])
-            .arg(&requirements),
+            .arg(&requirements)
+            .current_dir(&root),
         "pip install -r tests/python/requirements.txt",
     )?;
     std::fs::write(&stamp, &want).map_err(|e| format!("{}: {e}", stamp.display()))?;

@@ -1,0 +1,55 @@
+//! An outside membrane node that breaks the protocol (tests/python/faulty_membrane.py, on
+//! the Python SDK) fails the run with a message naming the membrane node and what it did,
+//! and leaves nothing behind: no node process, no shared memory, no temporary entry. Its
+//! own test binary with one test, so that no other run adds files while it looks.
+
+use std::process::Command;
+
+mod common;
+use common::*;
+
+/// Whether a process runs tests/python/faulty_membrane.py.
+fn faulty_node_running() -> bool {
+    Command::new("pgrep")
+        .args(["-f", "faulty_membrane.py"])
+        .output()
+        .is_ok_and(|o| !o.stdout.is_empty())
+}
+
+#[test]
+fn a_misbehaving_outside_node_is_named_with_its_fault_and_leaves_nothing_behind() {
+    let script = repo_root().join("tests/python/faulty_membrane.py");
+    let out = out_file("faulty");
+    let (shm, temp) = (iceoryx_files(), cosim_temp_entries());
+    for (mode, timeout, says) in [
+        ("wrong-size", "30", "the membrane node's state has the wrong length"),
+        ("wrong-step", "30", "the membrane node sent State (step 3) where the state of step 2 was due"),
+        ("no-hello", "2", "the membrane node did not connect: timed out after 2.0 s"),
+        ("raises", "30", "the membrane node failed at step 2: RuntimeError: the membrane tore at x = 0.5"),
+        ("slow", "1", "the membrane node did not answer within 1.0 s (waiting for the state of step 2)"),
+        ("old-protocol", "30", "the membrane node speaks protocol 2 but cosim speaks 3"),
+    ] {
+        let command = format!(
+            "membrane.command=[\"{}\", \"{}\", \"{mode}\"]",
+            python_exe().display(),
+            script.display()
+        );
+        let timeout = format!("run.timeout={timeout}");
+        let stderr = run_fails(&[
+            "run",
+            "string",
+            "--quiet",
+            "--set",
+            "time.t_end=0.1",
+            "--set",
+            &command,
+            "--set",
+            &timeout,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(stderr.contains(says), "{mode}: {stderr}");
+        assert!(!faulty_node_running(), "{mode}: the node outlived the run");
+        assert_nothing_left(mode, &shm, &temp);
+    }
+}
