@@ -23,6 +23,19 @@ pub type Svc = ipc::Service;
 /// Longest uninterrupted block while waiting, so liveness checks run often.
 pub const POLL: Duration = Duration::from_millis(20);
 
+/// The settings both ends give every service (docs/protocol.md lists them for nodes in other
+/// languages: a service only opens when they agree). Data services (`cmd`, `reply`): one
+/// publisher, one subscriber, no history, this many samples buffered at the subscriber.
+pub const MAX_PUBLISHERS: usize = 1;
+pub const MAX_SUBSCRIBERS: usize = 1;
+pub const HISTORY_SIZE: usize = 0;
+pub const BUFFER_SIZE: usize = 4;
+/// Samples a publisher may hold on loan at once.
+pub const MAX_LOANED_SAMPLES: usize = 2;
+/// Event services (`cmd-ev`, `reply-ev`): one notifier, one listener.
+pub const MAX_NOTIFIERS: usize = 1;
+pub const MAX_LISTENERS: usize = 1;
+
 /// Transport failures, each saying what was being waited for.
 #[derive(Debug, Clone, thiserror::Error)]
 pub enum TransportError {
@@ -80,10 +93,10 @@ fn data_service<H: Debug + ZeroCopySend + 'static>(
     node.service_builder(&sn)
         .publish_subscribe::<[f64]>()
         .user_header::<H>()
-        .max_publishers(1)
-        .max_subscribers(1)
-        .history_size(0)
-        .subscriber_max_buffer_size(4)
+        .max_publishers(MAX_PUBLISHERS)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .history_size(HISTORY_SIZE)
+        .subscriber_max_buffer_size(BUFFER_SIZE)
         .open_or_create()
         .map_err(ipc(name))
 }
@@ -95,8 +108,8 @@ fn event_service(
     let sn: ServiceName = name.try_into().map_err(ipc("service name"))?;
     node.service_builder(&sn)
         .event()
-        .max_notifiers(1)
-        .max_listeners(1)
+        .max_notifiers(MAX_NOTIFIERS)
+        .max_listeners(MAX_LISTENERS)
         .open_or_create()
         .map_err(ipc(name))
 }
@@ -119,12 +132,12 @@ impl<Tx: Debug + Default + ZeroCopySend + 'static, Rx: Debug + ZeroCopySend + 's
             .publisher_builder()
             .initial_max_slice_len(max_len.max(1))
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
-            .max_loaned_samples(2)
+            .max_loaned_samples(MAX_LOANED_SAMPLES)
             .create()
             .map_err(ipc("publisher"))?;
         let subscriber = rx_service
             .subscriber_builder()
-            .buffer_size(4)
+            .buffer_size(BUFFER_SIZE)
             .create()
             .map_err(ipc("subscriber"))?;
         let notifier = tx_event.notifier_builder().create().map_err(ipc("notifier"))?;
