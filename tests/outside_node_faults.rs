@@ -35,19 +35,7 @@ fn a_misbehaving_outside_node_is_named_with_its_fault_and_leaves_nothing_behind(
             script.display()
         );
         let timeout = format!("run.timeout={timeout}");
-        let stderr = run_fails(&[
-            "run",
-            "string",
-            "--quiet",
-            "--set",
-            "time.t_end=0.1",
-            "--set",
-            &command,
-            "--set",
-            &timeout,
-            "--out",
-            out.to_str().unwrap(),
-        ]);
+        let stderr = run_fails(&run_args("string", &out, &["time.t_end=0.1", &command, &timeout]));
         assert!(stderr.contains(says), "{mode}: {stderr}");
         assert!(!faulty_node_running(), "{mode}: the node outlived the run");
         assert_nothing_left(mode, &shm, &temp);

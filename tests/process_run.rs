@@ -6,7 +6,7 @@ use prost::Message;
 use schemas::scene::Scene;
 use std::path::Path;
 use std::process::Stdio;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 mod common;
 use common::*;
@@ -364,14 +364,7 @@ fn a_killed_orchestrator_leaves_a_readable_log_and_no_orphan_node() {
     std::thread::sleep(Duration::from_millis(800));
     run.kill().unwrap();
     run.wait().unwrap();
-    let killed = Instant::now();
-    while alive(node) {
-        assert!(
-            killed.elapsed() < Duration::from_secs(2),
-            "the membrane node outlived its orchestrator"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    assert_exits(node, Duration::from_secs(2), "the membrane node of a killed orchestrator");
     // No summary, maybe a torn last chunk: a streaming reader still gets every flushed step.
     let bytes = std::fs::read(&out).unwrap();
     let mut n = 0;

@@ -4,7 +4,7 @@
 //! node exits when its orchestrator dies.
 
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 mod common;
 use common::*;
@@ -24,13 +24,8 @@ fn python_node(script: &str) -> String {
 fn both(scene: &str, name: &str, sets: &[&str]) -> (PathBuf, PathBuf) {
     let node = python_node("examples/python/membrane_dmf.py");
     let logs = (out_file(&format!("{name}-built-in")), out_file(&format!("{name}-python")));
-    for (out, extra) in [(&logs.0, None), (&logs.1, Some(node.as_str()))] {
-        let mut args = vec!["run", scene, "--quiet", "--out", out.to_str().unwrap()];
-        for s in sets.iter().copied().chain(extra) {
-            args.extend(["--set", s]);
-        }
-        run_ok(&args);
-    }
+    run_ok(&run_args(scene, &logs.0, sets));
+    run_ok(&run_args(scene, &logs.1, &[sets, &[node.as_str()]].concat()));
     logs
 }
 
@@ -102,19 +97,14 @@ fn implicitly_coupled_the_python_node_repeats_steps_from_its_save_as_the_built_i
 fn a_python_node_exits_when_its_orchestrator_is_killed() {
     let out = out_file("orchestrator-killed");
     let node = python_node("examples/python/membrane_dmf.py");
-    let args = ["run", "string", "--quiet", "--set", "time.t_end=100000", "--set", &node, "--out"];
-    let mut run = cosim().args(args).arg(&out).spawn().unwrap();
+    let mut run = cosim()
+        .args(run_args("string", &out, &["time.t_end=100000", &node]))
+        .spawn()
+        .unwrap();
     let pid = first_child(run.id());
     // Long enough for the node to be stepping (it exits as well at any earlier stage).
     std::thread::sleep(Duration::from_secs(2));
     run.kill().unwrap();
     run.wait().unwrap();
-    let killed = Instant::now();
-    while alive(pid) {
-        assert!(
-            killed.elapsed() < Duration::from_secs(5),
-            "the Python node outlived its orchestrator"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    assert_exits(pid, Duration::from_secs(5), "the Python node of a killed orchestrator");
 }

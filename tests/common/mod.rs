@@ -204,6 +204,24 @@ pub fn first_child(pid: u32) -> u32 {
     }
 }
 
+/// Wait (at most `limit`) for process `pid` to be gone; `what` says whose process it is.
+pub fn assert_exits(pid: u32, limit: Duration, what: &str) {
+    let start = Instant::now();
+    while alive(pid) {
+        assert!(start.elapsed() < limit, "{what} (pid {pid}) did not exit within {limit:?}");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// The arguments of `cosim run SCENE --quiet --out OUT` with `--set` for each of `sets`.
+pub fn run_args<'a>(scene: &'a str, out: &'a Path, sets: &[&'a str]) -> Vec<&'a str> {
+    let mut args = vec!["run", scene, "--quiet", "--out", out.to_str().expect("a UTF-8 path")];
+    for s in sets {
+        args.extend(["--set", s]);
+    }
+    args
+}
+
 pub fn alive(pid: u32) -> bool {
     Path::new(&format!("/proc/{pid}")).exists()
         && !std::fs::read_to_string(format!("/proc/{pid}/stat"))
