@@ -1,7 +1,8 @@
 //! Every command the README shows in its `sh` blocks runs as shown: in order, in a fresh
 //! folder (a later command may read what an earlier one wrote), through `bash` with this
-//! build's `cosim` on PATH. Runs get a short `time.t_end` and benchmarks their smallest
-//! setting, appended to the command as written; each must exit 0.
+//! build's `cosim` and the tests' Python (with the node SDK) on PATH. Runs get a short
+//! `time.t_end` and benchmarks their smallest setting, appended to the command as written;
+//! each must exit 0. The README's Python node is the one in examples/python/.
 
 use std::path::Path;
 use std::process::Command;
@@ -64,7 +65,16 @@ fn every_readme_command_runs_as_shown() {
     let examples = bin.join("examples");
     let work = scratch().join("readme");
     std::fs::create_dir_all(&work).unwrap();
-    let path = format!("{}:{}", bin.display(), std::env::var("PATH").unwrap_or_default());
+    // Commands name the repository's examples/ as from its root, and run `python3` with the
+    // SDK installed: the tests' environment, first on PATH.
+    std::os::unix::fs::symlink(repo_root().join("examples"), work.join("examples")).unwrap();
+    let python_bin = python_exe().parent().unwrap().to_path_buf();
+    let path = format!(
+        "{}:{}:{}",
+        bin.display(),
+        python_bin.display(),
+        std::env::var("PATH").unwrap_or_default()
+    );
     let temp_before = cosim_temp_entries();
     let commands = readme_commands(&examples);
     assert!(commands.len() >= 15, "too few README commands found: {commands:?}");
@@ -84,4 +94,14 @@ fn every_readme_command_runs_as_shown() {
         let left: Vec<String> = cosim_temp_entries().difference(&temp_before).cloned().collect();
         assert!(left.is_empty(), "`{line}` left {left:?} in the temporary directory");
     }
+}
+
+#[test]
+fn the_readme_shows_the_python_node_as_it_is_in_examples() {
+    let readme = std::fs::read_to_string(repo_root().join("README.md")).unwrap();
+    let node = std::fs::read_to_string(repo_root().join("examples/python/membrane_leapfrog.py")).unwrap();
+    assert!(
+        readme.contains(&format!("```python\n{node}```")),
+        "README.md's Python node differs from examples/python/membrane_leapfrog.py"
+    );
 }
