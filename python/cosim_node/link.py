@@ -24,7 +24,8 @@ class Timeout(Exception):
 
 
 def _payload(sample) -> np.ndarray:
-    """The sample's [f64] payload as a numpy array over the shared memory."""
+    """The sample's [f64] payload as a numpy array over the shared memory (its length from
+    the sample's header: the bindings' `Slice` of an f64 payload counts bytes)."""
     n = sample.header.number_of_elements
     return np.ctypeslib.as_array((ctypes.c_double * n).from_address(sample.payload_ptr)) if n else np.empty(0)
 

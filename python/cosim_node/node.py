@@ -62,7 +62,8 @@ def parse_args(argv=None):
     parser.add_argument("--run", required=True)
     parser.add_argument("--role", default="membrane")
     parser.add_argument("--scene", required=True)
-    args, args.rest = parser.parse_known_args(argv)
+    args, rest = parser.parse_known_args(argv)
+    args.rest = rest
     return args
 
 
