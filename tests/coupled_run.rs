@@ -191,6 +191,34 @@ fn membrane_wave_under_gravity_runs_at_its_own_dt_stiffened_by_rho_g() {
     );
 }
 
+/// membrane-wave's mode 1 (k = 2 pi, sigma = 0.3, gamma = rho = 1) on a layer of depth `h`
+/// under gravity `g`, by linear theory.
+fn layer_omega(g: f64, h: f64) -> f64 {
+    let k = 2.0 * std::f64::consts::PI;
+    ((k * k + g) / (0.3 + 1.0 / (k * (k * h).tanh()))).sqrt()
+}
+
+/// The outside potential-flow fluid (examples/python/fluid_potential.py, on the Python SDK)
+/// runs membrane-wave without a particle, and its mode keeps linear theory's period on other
+/// depths and under gravity too: the model is exactly linear theory but for the coupling's
+/// lag of a step in the added mass.
+#[test]
+fn a_potential_flow_fluid_from_outside_keeps_linear_theory_s_period() {
+    let script = repo_root().join("examples/python/fluid_potential.py");
+    let command = format!("fluid.command=[\"{}\", \"{}\"]", python_exe().display(), script.display());
+    for (name, g, depth) in [("potential", 0.0, 0.25), ("potential-deep-g", 9.81, 0.5), ("potential-shallow", 0.0, 0.1)] {
+        let (eta0, gravity) = (format!("membrane.eta0=\"{depth}\""), format!("fluid.gravity=[0, {}]", -g));
+        let omega = membrane_wave_omega(name, &[&command, "fluid.solver=\"potential-flow\"", &eta0, &gravity]);
+        let theory = layer_omega(g, depth);
+        eprintln!("{name}: omega {omega:.5}, linear theory {theory:.5} ({:+.3} %)", 100.0 * (omega / theory - 1.0));
+        // A missing added mass is +26 % at H = 0.25, a wrong sign of rho g -22 % at H = 0.5.
+        assert!(
+            ((omega - theory) / theory).abs() < 0.005,
+            "{name}: omega {omega} vs linear theory {theory}"
+        );
+    }
+}
+
 #[test]
 fn explicit_coupling_of_a_light_membrane_is_stopped_as_unstable() {
     let out = out_file("light-explicit");

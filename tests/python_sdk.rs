@@ -108,3 +108,36 @@ fn a_python_node_exits_when_its_orchestrator_is_killed() {
     run.wait().unwrap();
     assert_exits(pid, Duration::from_secs(5), "the Python node of a killed orchestrator");
 }
+
+/// The SDK's names of the payload scalars are the wire's, in the wire's order.
+#[test]
+fn the_sdk_lays_out_payloads_as_the_wire_does() {
+    use schemas::wire::layout::{FluidHello, FluidScalars, MembraneScalars, PARTICLE_FIELDS};
+    let out = python()
+        .current_dir(repo_root())
+        .args([
+            "-c",
+            "from cosim_node import wire\n\
+             for names in (wire.MEMBRANE_SCALARS, wire.FLUID_HELLO, wire.FLUID_SCALARS, wire.PARTICLE_FIELDS):\n\
+             \x20   print(' '.join(names))\n\
+             print(wire.PROTOCOL_VERSION, wire.fluid_out_len(3, 1, 2), wire.membrane_out_len(3))",
+        ])
+        .output()
+        .expect("python starts");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    let lines: Vec<&str> = text.lines().collect();
+    let want = [
+        MembraneScalars::NAMES.join(" "),
+        FluidHello::NAMES.join(" "),
+        FluidScalars::NAMES.join(" "),
+        PARTICLE_FIELDS.join(" "),
+        format!(
+            "{} {} {}",
+            schemas::wire::PROTOCOL_VERSION,
+            schemas::wire::layout::fluid_out_len(3, 1, Some(2)),
+            schemas::wire::layout::membrane_out_len(3)
+        ),
+    ];
+    assert_eq!(lines, want.iter().map(String::as_str).collect::<Vec<_>>());
+}

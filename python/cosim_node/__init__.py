@@ -4,6 +4,6 @@ protocol of docs/protocol.md (services, handshake, steps, repeats, errors, liven
 from .formula import Formula
 from .link import Link
 from .node import Solver, load_scene, membrane_nodes, parse_args, run
-from .wire import PROTOCOL_VERSION
+from .wire import FLUID_HELLO, FLUID_SCALARS, MEMBRANE_SCALARS, PROTOCOL_VERSION
 
-__all__ = ["Formula", "Link", "PROTOCOL_VERSION", "Solver", "load_scene", "membrane_nodes", "parse_args", "run"]
+__all__ = ["FLUID_HELLO", "FLUID_SCALARS", "Formula", "Link", "MEMBRANE_SCALARS", "PROTOCOL_VERSION", "Solver", "load_scene", "membrane_nodes", "parse_args", "run"]

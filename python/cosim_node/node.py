@@ -9,7 +9,10 @@ import traceback
 import numpy as np
 
 from .link import Link, PeerGone, Timeout
-from .wire import ADVANCE, BYE, ERROR, FINISH, HELLO, PROTOCOL_VERSION, STATE, Reply, membrane_out_len
+from .wire import (
+    ADVANCE, BYE, ERROR, FINISH, FLUID_SCALARS, HELLO, PROTOCOL_VERSION, STATE, Reply, fluid_out_len,
+    membrane_out_len,
+)
 
 try:
     import tomllib
@@ -21,9 +24,9 @@ class Solver:
     """What a solver gives the node. Subclass it and override `hello`, `initial_state` and
     `advance`; `save` and `restore` default to a deep copy of the instance's attributes.
 
-    Payloads are sequences of floats laid out as docs/protocol.md says for the role. For
-    the membrane role the node writes the wall time of `advance` into the State's last
-    value (`solve_seconds`)."""
+    Payloads are sequences of floats laid out as docs/protocol.md says for the role. The
+    node writes the wall time of `advance` into the State: the membrane's `solve_seconds`,
+    the fluid's `seconds_step`."""
 
     #: The solver's name, sent with Hello (the orchestrator shows it).
     name = "python"
@@ -89,7 +92,8 @@ def run(make_solver, argv=None):
 def _serve(make_solver, args) -> int:
     scene = load_scene(args.scene)
     timeout, spin = scene["run"]["timeout"], scene["run"]["spin_us"] * 1e-6
-    max_len = membrane_out_len(membrane_nodes(scene)) if args.role == "membrane" else 1
+    n = membrane_nodes(scene) if scene.get("membrane", {}).get("solver", "none") != "none" else 0
+    max_len = membrane_out_len(n) if args.role == "membrane" else fluid_out_len(n)
     link = Link(args.run, args.role, max_len, spin)
     where = (0, 0.0)
     try:
@@ -125,6 +129,8 @@ def _serve(make_solver, args) -> int:
             out = np.array(solver.advance(cmd.step, cmd.t, cmd.dt, inputs), dtype=np.float64)
             if args.role == "membrane" and out.size:
                 out[-1] = time.perf_counter() - start
+            elif args.role == "fluid" and out.size >= 2 * n + len(FLUID_SCALARS):
+                out[2 * n + FLUID_SCALARS.index("seconds_step")] = time.perf_counter() - start
             step = cmd.step
             link.send(Reply.make(STATE, step, step * cmd.dt), out)
     except (PeerGone, Timeout) as e:

@@ -85,3 +85,8 @@ def membrane_in_len(n: int) -> int:
 def membrane_out_len(n: int) -> int:
     """Membrane State payload: [eta (N), eta_t (N), MEMBRANE_SCALARS]."""
     return 2 * n + len(MEMBRANE_SCALARS)
+
+
+def fluid_out_len(n: int, valves: int = 0, particles: int = 0) -> int:
+    """Fluid State payload: [f_p (N), f_v (N), FLUID_SCALARS, valve angles (V), snapshot]."""
+    return 2 * n + len(FLUID_SCALARS) + valves + particles * len(PARTICLE_FIELDS)
