@@ -217,6 +217,10 @@ fn a_potential_flow_fluid_from_outside_keeps_linear_theory_s_period() {
             "{name}: omega {omega} vs linear theory {theory}"
         );
     }
+    // A model that does not fit the scene says why, and the run names the node.
+    let out = out_file("potential-fixed-ends");
+    let stderr = run_fails(&["run", "glass", "--quiet", "--set", &command, "--set", "fluid.solver=\"potential-flow\"", "--out", out.to_str().unwrap()]);
+    assert!(stderr.contains("the fluid node") && stderr.contains("the layer is periodic"), "{stderr}");
 }
 
 #[test]

@@ -371,12 +371,16 @@ fn an_outside_fluid_command_is_what_runs_and_matches_the_built_in_fluid() {
         states(&out)
     };
     let cmd = format!("fluid.command=[\"{exe}\", \"node\", \"fluid\"]");
-    let (built_in, outside) = (run("glass-built-in", &[]), run("glass-outside-fluid", &[&cmd]));
-    assert_eq!(built_in.len(), outside.len());
-    assert!(built_in.len() > 2, "{}", built_in.len());
-    for (a, b) in built_in.iter().zip(&outside) {
-        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-        assert_eq!((a.step, bits(&a.eta), bits(&a.eta_t)), (b.step, bits(&b.eta), bits(&b.eta_t)));
+    // Implicit coupling repeats steps from the node's save.
+    for (name, scheme) in [("explicit", "coupling.scheme=\"explicit\""), ("implicit", "coupling.scheme=\"implicit\"")] {
+        let built_in = run(&format!("glass-{name}-built-in"), &[scheme]);
+        let outside = run(&format!("glass-{name}-outside-fluid"), &[scheme, &cmd]);
+        assert_eq!(built_in.len(), outside.len());
+        assert!(built_in.len() > 2, "{}", built_in.len());
+        for (a, b) in built_in.iter().zip(&outside) {
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!((a.step, bits(&a.eta), bits(&a.eta_t)), (b.step, bits(&b.eta), bits(&b.eta_t)), "{name}");
+        }
     }
 
     let out = out_file("glass-missing-fluid");
