@@ -204,7 +204,7 @@ fn the_payloads_are_laid_out_as_the_layout_functions_say() {
             ("membrane", "Hello", n),
             ("membrane", "Advance", layout::membrane_in_len(n)),
             ("membrane", "State", layout::membrane_out_len(n)),
-            ("fluid", "Hello", layout::FLUID_HELLO.len()),
+            ("fluid", "Hello", layout::FluidHello::NAMES.len()),
             ("fluid", "Advance", layout::fluid_in_len(n)),
             ("fluid", "State", layout::fluid_out_len(n, v, None)),
             ("fluid", "State with snapshot", layout::fluid_out_len(n, v, Some(k))),
@@ -228,9 +228,9 @@ fn the_payloads_are_laid_out_as_the_layout_functions_say() {
             "Membrane State",
             "membrane",
             "State",
-            [each(&["eta", "eta_t"], n_only), each(&layout::MEMBRANE_SCALARS, one)].concat(),
+            [each(&["eta", "eta_t"], n_only), each(layout::MembraneScalars::NAMES, one)].concat(),
         ),
-        ("Fluid Hello", "fluid", "Hello", each(&layout::FLUID_HELLO, one)),
+        ("Fluid Hello", "fluid", "Hello", each(layout::FluidHello::NAMES, one)),
         ("Fluid Advance", "fluid", "Advance", each(&["eta", "eta_t"], n_only)),
         (
             "Fluid State",
@@ -238,7 +238,7 @@ fn the_payloads_are_laid_out_as_the_layout_functions_say() {
             "State with snapshot",
             [
                 each(&["f_p", "f_v"], n_only),
-                each(&layout::FLUID_SCALARS, one),
+                each(layout::FluidScalars::NAMES, one),
                 each(&["valves"], v_only),
                 each(&layout::PARTICLE_FIELDS, k_only),
             ]

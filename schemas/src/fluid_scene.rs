@@ -65,38 +65,9 @@ impl FluidSolverKind {
             Self::Outside(name) => name,
         }
     }
-
-    /// The kind a scene's name stands for: an unknown one is an outside solver's.
-    pub fn from_name(name: &str) -> Self {
-        std::iter::once(Self::None)
-            .chain(Self::BUILT_IN)
-            .find(|k| k.name() == name)
-            .unwrap_or_else(|| Self::Outside(name.into()))
-    }
-
-    /// Names, comma separated.
-    pub fn names(kinds: &[Self]) -> String {
-        kinds.iter().map(|k| k.name()).collect::<Vec<_>>().join(", ")
-    }
 }
 
-impl std::fmt::Display for FluidSolverKind {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.pad(self.name())
-    }
-}
-
-impl From<String> for FluidSolverKind {
-    fn from(name: String) -> Self {
-        Self::from_name(&name)
-    }
-}
-
-impl From<FluidSolverKind> for String {
-    fn from(kind: FluidSolverKind) -> Self {
-        kind.name().to_string()
-    }
-}
+crate::solver_kind::solver_kind_names!(FluidSolverKind);
 
 /// The most particles a scene may ask for (fluid and boundary, estimated before any is made).
 pub const MAX_PARTICLES: usize = 5_000_000;

@@ -7,6 +7,7 @@ pub mod fluid_scene;
 pub mod formula;
 pub mod node_loop;
 pub mod particle;
+mod solver_kind;
 pub mod scene;
 pub mod services;
 pub mod topics;

@@ -69,38 +69,9 @@ impl MembraneSolverKind {
             Self::Outside(name) => name,
         }
     }
-
-    /// The kind a scene's name stands for: an unknown one is an outside solver's.
-    pub fn from_name(name: &str) -> Self {
-        std::iter::once(Self::None)
-            .chain(Self::BUILT_IN)
-            .find(|k| k.name() == name)
-            .unwrap_or_else(|| Self::Outside(name.into()))
-    }
-
-    /// Names, comma separated.
-    pub fn names(kinds: &[Self]) -> String {
-        kinds.iter().map(|k| k.name()).collect::<Vec<_>>().join(", ")
-    }
 }
 
-impl fmt::Display for MembraneSolverKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.pad(self.name())
-    }
-}
-
-impl From<String> for MembraneSolverKind {
-    fn from(name: String) -> Self {
-        Self::from_name(&name)
-    }
-}
-
-impl From<MembraneSolverKind> for String {
-    fn from(kind: MembraneSolverKind) -> Self {
-        kind.name().to_string()
-    }
-}
+crate::solver_kind::solver_kind_names!(MembraneSolverKind);
 
 /// The largest membrane a scene may ask for: beyond it the per-step arrays and the shared
 /// memory segments alone pass a gigabyte.
