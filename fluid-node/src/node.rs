@@ -30,8 +30,9 @@ pub fn run(args: &NodeArgs) -> i32 {
     }
 }
 
-/// The solver with what the wire needs besides it.
-struct FluidNode {
+/// The solver with what the wire needs besides it: what the node process serves, and what
+/// an orchestrator steps in its own process through the same [`Stepper`].
+pub struct FluidNode {
     solver: Box<dyn FluidSolver>,
     last: StepDiagnostics,
     /// Membrane nodes this fluid is coupled to (0: none).
@@ -40,25 +41,63 @@ struct FluidNode {
     v: usize,
 }
 
+/// The membrane's start at its nodes as the scene gives it: (eta0, eta_t0).
+pub fn membrane_start(scene: &schemas::scene::Scene) -> Result<(Vec<f64>, Vec<f64>), String> {
+    use schemas::formula::Formula;
+    use schemas::scene::{sample_membrane, MEMBRANE_FORMULA_VARS};
+    let m = &scene.membrane;
+    let x = scene.membrane_x();
+    let at_nodes = |key: &str, src: &str| -> Result<Vec<f64>, String> {
+        let f = Formula::compile(src, MEMBRANE_FORMULA_VARS).map_err(|e| format!("membrane.{key}: {e}"))?;
+        sample_membrane(&f, &x, 0.0, m.length, key)
+    };
+    Ok((at_nodes("eta0", &m.eta0)?, at_nodes("eta_t0", &m.eta_t0)?))
+}
+
 /// The membrane's mesh and start as the scene gives them, if a membrane bounds the fluid.
 pub fn interface_of(scene: &schemas::scene::Scene) -> Result<Option<InterfaceSpec>, String> {
-    use schemas::formula::Formula;
-    use schemas::scene::{sample_membrane, BoundaryKind, MEMBRANE_FORMULA_VARS};
+    use schemas::scene::BoundaryKind;
     if !scene.coupled() {
         return Ok(None);
     }
     let m = &scene.membrane;
-    let at_nodes = |key: &str, src: &str| -> Result<Vec<f64>, String> {
-        let f = Formula::compile(src, MEMBRANE_FORMULA_VARS).map_err(|e| format!("membrane.{key}: {e}"))?;
-        sample_membrane(&f, &scene.membrane_x(), 0.0, m.length, key)
-    };
+    let (eta0, eta_t0) = membrane_start(scene)?;
     Ok(Some(InterfaceSpec {
         length: m.length,
         elements: m.elements,
         periodic: m.boundary == BoundaryKind::Periodic,
-        eta0: at_nodes("eta0", &m.eta0)?,
-        eta_t0: at_nodes("eta_t0", &m.eta_t0)?,
+        eta0,
+        eta_t0,
     }))
+}
+
+impl FluidNode {
+    /// The solver a scene describes, checked as the node checks it (`file` names the scene in
+    /// messages).
+    pub fn from_scene(scene: &schemas::scene::Scene, file: &str) -> Result<Self, String> {
+        crate::check_scene(scene, file).map_err(|e| e.to_string())?;
+        let solver = build_coupled(&scene.fluid, scene.time.dt, interface_of(scene)?).map_err(|e| e.to_string())?;
+        let n = solver.interface_nodes();
+        let v = solver.valve_angles().len();
+        Ok(FluidNode {
+            solver,
+            last: StepDiagnostics::default(),
+            n,
+            v,
+        })
+    }
+
+    /// The solver's name and the payload of its hello.
+    pub fn hello(&self) -> (&'static str, layout::FluidHello) {
+        let s = &self.solver;
+        let info = layout::FluidHello {
+            particles: s.particles().len() as f64,
+            fluid_particles: s.particles().fluid_indices().len() as f64,
+            spacing: s.spacing(),
+            particle_mass: s.particle_mass(),
+        };
+        (s.name(), info)
+    }
 }
 
 fn start(args: &NodeArgs) -> Result<(), String> {
@@ -69,12 +108,8 @@ fn start(args: &NodeArgs) -> Result<(), String> {
         node,
     } = NodeSetup::open(args)?;
     let mut alive = orphan_check();
-    let solver = match crate::check_scene(&scene, &args.scene.display().to_string())
-        .map_err(|e| e.to_string())
-        .and_then(|()| interface_of(&scene))
-        .and_then(|i| build_coupled(&scene.fluid, scene.time.dt, i).map_err(|e| e.to_string()))
-    {
-        Ok(s) => s,
+    let mut fluid = match FluidNode::from_scene(&scene, &args.scene.display().to_string()) {
+        Ok(f) => f,
         Err(e) => {
             // Open the channels anyway, so that the orchestrator hears why.
             let end = NodeEnd::node(&node, &args.run, &args.role, 1, spin).map_err(|e| e.to_string())?;
@@ -82,14 +117,6 @@ fn start(args: &NodeArgs) -> Result<(), String> {
                 .map_err(|e| format!("waiting for the orchestrator: {e}"))?;
             return Err(end.report_error(0, 0.0, e));
         }
-    };
-    let n = solver.interface_nodes();
-    let v = solver.valve_angles().len();
-    let mut fluid = FluidNode {
-        solver,
-        last: StepDiagnostics::default(),
-        n,
-        v,
     };
     let k = fluid.solver.particles().len();
     let end = NodeEnd::node(
@@ -103,14 +130,9 @@ fn start(args: &NodeArgs) -> Result<(), String> {
     end.wait_for_peer(timeout, &mut alive)
         .map_err(|e| format!("waiting for the orchestrator: {e}"))?;
 
-    let mut hello = Reply::new(ReplyKind::Hello, 0, 0.0, fluid.solver.name());
+    let (name, info) = fluid.hello();
+    let mut hello = Reply::new(ReplyKind::Hello, 0, 0.0, name);
     hello.value = PROTOCOL_VERSION;
-    let info = layout::FluidHello {
-        particles: k as f64,
-        fluid_particles: fluid.solver.particles().fluid_indices().len() as f64,
-        spacing: fluid.solver.spacing(),
-        particle_mass: fluid.solver.particle_mass(),
-    };
     end.send(hello, layout::FluidHello::LEN, |p| info.write_to(p))
         .map_err(|e| e.to_string())?;
     send_state(&end, &fluid, FLAG_SNAPSHOT, 0.0)?;

@@ -61,6 +61,43 @@ pub fn send_state<S: Stepper>(end: &NodeEnd, s: &S, flags: u32, seconds: f64) ->
         .map_err(|e| e.to_string())
 }
 
+/// The save a step is repeated from: iteration 0 of a step starts it from the current state
+/// and saves that; a later iteration of the same step (implicit coupling) restores the save.
+/// The node loop and an in-process caller keep one each, so both repeat steps alike.
+pub struct Repeats<S: Stepper> {
+    saved: Option<S::Saved>,
+}
+
+impl<S: Stepper> Default for Repeats<S> {
+    fn default() -> Self {
+        Self { saved: None }
+    }
+}
+
+impl<S: Stepper> Repeats<S> {
+    /// Get `s` ready for the `Advance` command `cmd`; Err says why the command is out of turn.
+    pub fn prepare(&mut self, s: &mut S, cmd: &Command) -> Result<(), String> {
+        if cmd.iteration == 0 {
+            let expected = s.step_index() + 1;
+            if cmd.step != expected {
+                return Err(format!("asked for step {} but the next step is {expected}", cmd.step));
+            }
+            self.saved = Some(s.save());
+            return Ok(());
+        }
+        match &self.saved {
+            Some(c) if S::saved_step(c) + 1 == cmd.step => {
+                s.restore(c);
+                Ok(())
+            }
+            _ => Err(format!(
+                "asked to repeat step {} (iteration {}), which was not started",
+                cmd.step, cmd.iteration
+            )),
+        }
+    }
+}
+
 /// Answer commands until `Finish` (Ok) or a failure (reported to the orchestrator, then Err).
 /// `idle` bounds the wait for one command; `alive` ends it early when the orchestrator is gone.
 pub fn serve<S: Stepper>(
@@ -69,7 +106,7 @@ pub fn serve<S: Stepper>(
     idle: Duration,
     mut alive: impl FnMut() -> Result<(), String>,
 ) -> Result<(), String> {
-    let mut saved: Option<S::Saved> = None;
+    let mut repeats = Repeats::<S>::default();
     loop {
         let sample = end.receive(idle, &mut alive).map_err(|e| match e {
             TransportError::Timeout(secs) => format!("no command from the orchestrator for {secs:.0} s"),
@@ -79,26 +116,8 @@ pub fn serve<S: Stepper>(
         let cmd: Command = *sample.user_header();
         match CommandKind::from_u32(cmd.kind) {
             Some(CommandKind::Advance) => {
-                // Iteration 0 starts a step from the current state and saves it; a later
-                // iteration of the same step (implicit coupling) repeats it from that save.
-                if cmd.iteration == 0 {
-                    let expected = s.step_index() + 1;
-                    if cmd.step != expected {
-                        let msg = format!("asked for step {} but the next step is {expected}", cmd.step);
-                        return Err(end.report_error(cmd.step, cmd.t, msg));
-                    }
-                    saved = Some(s.save());
-                } else {
-                    match &saved {
-                        Some(c) if S::saved_step(c) + 1 == cmd.step => s.restore(c),
-                        _ => {
-                            let msg = format!(
-                                "asked to repeat step {} (iteration {}), which was not started",
-                                cmd.step, cmd.iteration
-                            );
-                            return Err(end.report_error(cmd.step, cmd.t, msg));
-                        }
-                    }
+                if let Err(msg) = repeats.prepare(s, &cmd) {
+                    return Err(end.report_error(cmd.step, cmd.t, msg));
                 }
                 let start = Instant::now();
                 let result = s.advance(&cmd, sample.payload());
