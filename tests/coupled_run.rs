@@ -297,6 +297,41 @@ fn the_membrane_replayed_against_the_logged_loads_reproduces_its_logged_states()
     }
 }
 
+/// Each value's bits: equal bits, not just equal values (0.0 and -0.0 differ here).
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+/// The built-in solvers stepped in the test's own process (no process, no shared memory) log
+/// the bits the process set logs: the coupled glass, and a drop on the hydrostatic liquid.
+#[test]
+fn in_process_and_as_processes_a_run_logs_the_same_bits() {
+    for (name, set) in [("glass", "time.t_end=0.2"), ("droplet-rest", "time.t_end=0.4")] {
+        let scene = cosim::load_scene(name, &[set]).expect("the scene loads");
+        let inside = out_file(&format!("{name}-in-process"));
+        let outside = out_file(&format!("{name}-processes"));
+        let summary = cosim::run(&scene, &cosim::RunOptions::new(&inside).quiet().in_process()).expect("in-process");
+        assert_eq!(summary.steps, scene.steps());
+        let mut processes = cosim::RunOptions::new(&outside).quiet();
+        processes.node_program = Some(env!("CARGO_BIN_EXE_cosim").into());
+        cosim::run(&scene, &processes).expect("as processes");
+        let a: Vec<MembraneStateMsg> = decode(&inside, "/membrane/state");
+        let b: Vec<MembraneStateMsg> = decode(&outside, "/membrane/state");
+        assert!(a.len() > 2, "{name}: {} states", a.len());
+        assert_eq!(a.len(), b.len(), "{name}");
+        for (a, b) in a.iter().zip(&b) {
+            assert_eq!(a.step, b.step);
+            assert_eq!(bits(&a.eta), bits(&b.eta), "{name}: eta at step {}", a.step);
+            assert_eq!(bits(&a.eta_t), bits(&b.eta_t), "{name}: eta_t at step {}", a.step);
+            assert_eq!(a.volume.to_bits(), b.volume.to_bits(), "{name}: volume at step {}", a.step);
+            assert_eq!(a.lambda.to_bits(), b.lambda.to_bits(), "{name}: lambda at step {}", a.step);
+        }
+        let (la, lb): (Vec<LoadsMsg>, Vec<LoadsMsg>) = (decode(&inside, "/fluid/loads"), decode(&outside, "/fluid/loads"));
+        assert!(!la.is_empty(), "{name}: no loads logged");
+        assert_eq!(la, lb, "{name}: the loads");
+    }
+}
+
 #[test]
 fn two_coupled_runs_at_once_do_not_interfere() {
     let outs = [out_file("coupled-a"), out_file("coupled-b")];

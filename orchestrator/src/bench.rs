@@ -2,6 +2,7 @@
 //! (runs of the process set report their progress on stderr too), and says how many of its
 //! runs stopped: a benchmark with a failed run exits 1. A benchmark measures; the tests assert.
 
+use crate::{Error, RunOptions};
 use membrane_node::bench::{run, BenchRow};
 use schemas::scene::MembraneSolverKind;
 use std::fmt::Write;
@@ -17,6 +18,14 @@ impl Outcome {
     fn count(&mut self, ok: bool) {
         self.runs += 1;
         self.stopped += usize::from(!ok);
+    }
+
+    /// Ok if no run stopped, else [`Error::BenchStopped`].
+    pub fn result(self) -> Result<(), Error> {
+        match self.stopped {
+            0 => Ok(()),
+            stopped => Err(Error::BenchStopped { stopped, runs: self.runs }),
+        }
     }
 }
 
@@ -39,7 +48,7 @@ fn descent_iterations(elements: usize, dt: f64) -> f64 {
 
 /// `cosim bench membrane`: steps per second of each membrane solver, in-process (no
 /// exchange), and the dmf-exact over dmf-descent speed ratio.
-pub fn membrane(steps: usize) -> Result<Outcome, String> {
+pub fn membrane(steps: usize) -> Result<Outcome, Error> {
     let mut outcome = Outcome::default();
     println!(
         "membrane solvers, fixed ends, L = 1, sigma = gamma = 1, in-process (no exchange); descent tolerance 1e-10"
@@ -66,7 +75,7 @@ pub fn membrane(steps: usize) -> Result<Outcome, String> {
                     );
                     continue;
                 }
-                let fail = |e| format!("{solver} at M = {m}, dt = {dt}: {e}");
+                let fail = |e| Error::node_failed(format!("{solver} at M = {m}, dt = {dt}: {e}"));
                 // Size each measurement to about MEASURE_SECONDS from a short first timing;
                 // a first timing that already took that long is the measurement.
                 let probe = run(solver, m, dt, 3).map_err(fail)?;
@@ -101,7 +110,7 @@ pub fn membrane(steps: usize) -> Result<Outcome, String> {
 
 /// `cosim bench fluid`: the dam break and the hydrostatic tank in-process
 /// (`fluid_node::measure::bench::report`), each run's progress on stderr.
-pub fn fluid(resolutions: &[usize], full: bool) -> Result<Outcome, String> {
+pub fn fluid(resolutions: &[usize], full: bool) -> Result<Outcome, Error> {
     let mut current: Option<(String, crate::progress::Progress)> = None;
     let mut progress = |label: &str, t: f64, t_end: f64| {
         // Progress counts milliseconds of simulated time, the dam break's step.
@@ -121,7 +130,7 @@ pub fn fluid(resolutions: &[usize], full: bool) -> Result<Outcome, String> {
         p.finish();
     }
     let runs = resolutions.len() * schemas::fluid_scene::FluidSolverKind::PARTICLES.len() * 2;
-    result.map_err(|e| e.to_string())?;
+    result.map_err(|e| Error::node_failed(e.to_string()))?;
     Ok(Outcome { runs, stopped: 0 })
 }
 
@@ -133,15 +142,11 @@ fn bench_plan(
     text: &str,
     overrides: &[String],
     out: std::path::PathBuf,
-) -> Result<crate::run::RunPlan, String> {
-    let scene = fluid_node::load_scene(source, text, overrides).map_err(|e| e.to_string())?;
-    Ok(crate::run::RunPlan {
-        source: source.into(),
-        label,
-        scene,
-        out,
-        quiet: false,
-    })
+) -> Result<(crate::Scene, RunOptions), Error> {
+    let scene = crate::parse_scene(source, text, overrides)?;
+    let mut options = RunOptions::new(out);
+    options.label = Some(label);
+    Ok((scene, options))
 }
 
 /// The reason a run stopped, for a table row: the error's first sentence.
@@ -152,8 +157,7 @@ fn first_sentence(e: &str) -> &str {
 /// `cosim bench coupling`: the coupled scenes with each acceleration at one tolerance, run
 /// as the real process set: passes per step (mean and most), unconverged steps, wall time,
 /// and the exchange's share of the step time; explicit coupling alongside where it is stable.
-pub fn coupling(t_end: f64, tolerance: f64) -> Result<Outcome, String> {
-    use crate::run::execute;
+pub fn coupling(t_end: f64, tolerance: f64) -> Result<Outcome, Error> {
     // (scene, overrides, what it is, whether explicit coupling is stable on it)
     let cases: [(&str, &[&str], &str, bool); 2] = [
         ("membrane-wave", &[], "validation: added mass 0.58 x membrane", true),
@@ -193,12 +197,12 @@ pub fn coupling(t_end: f64, tolerance: f64) -> Result<Outcome, String> {
             overrides.push(format!("coupling.tolerance={tolerance:e}"));
             let (source, text) = crate::scenes::resolve(scene)?;
             let label = format!("bench coupling {scene} {name}");
-            let plan = bench_plan(label, &source, &text, &overrides, dir.join(&format!("{scene}-{name}.mcap")))?;
-            let result = execute(&plan);
+            let (s, options) = bench_plan(label, &source, &text, &overrides, dir.join(&format!("{scene}-{name}.mcap")))?;
+            let result = crate::run(&s, &options);
             // The added-mass instability caught is the row's finding, not a failed run.
             let may_stop = name == "explicit" && !explicit_stable;
             match &result {
-                Err(e) if may_stop => outcome.count(e.message.contains("unstable")),
+                Err(e) if may_stop => outcome.count(matches!(e, Error::Unstable(_))),
                 r => outcome.count(r.is_ok()),
             }
             match result {
@@ -218,7 +222,7 @@ pub fn coupling(t_end: f64, tolerance: f64) -> Result<Outcome, String> {
                     );
                 }
                 Err(e) => {
-                    println!("{scene:<22} {name:<9} stopped: {}", first_sentence(&e.message));
+                    println!("{scene:<22} {name:<9} stopped: {}", first_sentence(&e.message()));
                 }
             }
         }
@@ -237,14 +241,13 @@ pub fn pump(
     spacings: &[f64],
     schemes: &[String],
     t_end: f64,
-) -> Result<Outcome, String> {
-    use crate::run::execute;
+) -> Result<Outcome, Error> {
     let (source, text) = crate::scenes::resolve(scene)?;
-    let base = fluid_node::load_scene(&source, &text, &[]).map_err(|e| e.to_string())?;
+    let base = crate::parse_scene(&source, &text, &[] as &[&str])?;
     if base.fluid.flux_section.is_none() || base.output.period.is_none() {
-        return Err(format!(
+        return Err(Error::bad_input(format!(
             "{source}: `cosim bench pump` needs fluid.flux_section and output.period in the scene"
-        ));
+        )));
     }
     let force = base.membrane.force.clone();
     let mut plans = Vec::new();
@@ -277,8 +280,8 @@ pub fn pump(
         "{:<9} {:>8} {:>5} {:>9} {:>8}  {:>9} {:>9} {:>8}  per period",
         "scheme", "spacing", "A", "particles", "wall s", "mean", "std", "mean/std"
     );
-    for ((scheme, spacing, a), plan) in &plans {
-        let result = execute(plan);
+    for ((scheme, spacing, a), (s, options)) in &plans {
+        let result = crate::run(s, options);
         outcome.count(result.is_ok());
         match result {
             Ok(sum) => {
@@ -306,7 +309,7 @@ pub fn pump(
                 );
             }
             Err(e) => {
-                println!("{scheme:<9} {spacing:>8} {a:>5} stopped: {}", first_sentence(&e.message));
+                println!("{scheme:<9} {spacing:>8} {a:>5} stopped: {}", first_sentence(&e.message()));
             }
         }
     }
@@ -316,7 +319,7 @@ pub fn pump(
 /// `cosim bench droplet`: the surface membrane's accuracy against its cost (a drop settling
 /// to Young's parabola, by resolution and eps), and the sliding drop's speed against the
 /// slope and alpha (the droplet-slope scene with the hydrostatic liquid, in-process).
-pub fn droplet() -> Result<Outcome, String> {
+pub fn droplet() -> Result<Outcome, Error> {
     use membrane_node::bench::settle_drop;
     let mut outcome = Outcome::default();
     println!(
@@ -328,7 +331,7 @@ pub fn droplet() -> Result<Outcome, String> {
     );
     for (theta, start) in [(20.0, 10.0), (45.0, 25.0), (60.0, 30.0), (90.0, 60.0)] {
         for (m, k) in [(200, 4.0), (400, 4.0), (800, 4.0), (1600, 4.0), (800, 8.0), (1600, 8.0)] {
-            let d = settle_drop(theta, start, 0.1, m, k, 1e-8).map_err(|e| e.to_string())?;
+            let d = settle_drop(theta, start, 0.1, m, k, 1e-8).map_err(|e| Error::node_failed(e.to_string()))?;
             outcome.count(true);
             let hx = 2.0 / m as f64;
             println!(
@@ -357,7 +360,7 @@ pub fn droplet() -> Result<Outcome, String> {
         (45.0, 0.5),
         (45.0, 2.0),
     ] {
-        let r = slide(slope, alpha)?;
+        let r = slide(slope, alpha).map_err(Error::node_failed)?;
         outcome.count(true);
         let sin = f64::to_radians(slope).sin();
         println!(
@@ -378,7 +381,7 @@ pub fn droplet() -> Result<Outcome, String> {
 /// nodes the drop moves per step).
 /// The drop must not reach the domain's end, where it stops.
 fn slide(slope_deg: f64, alpha: f64) -> Result<(f64, f64, f64, f64, f64), String> {
-    let (source, text) = crate::scenes::resolve("droplet-slope")?;
+    let (source, text) = crate::scenes::resolve("droplet-slope").map_err(|e| e.to_string())?;
     let (sin, cos) = slope_deg.to_radians().sin_cos();
     // t = 4: the fastest drop here (U = 1) stops short of the domain's end.
     let overrides = [

@@ -19,7 +19,7 @@ pub enum Cmd {
     /// Run a scene (a TOML file or a built-in name) and log it to an MCAP file.
     Run {
         /// Scene file or built-in scene name (see `cosim scenes`).
-        #[arg(default_value = crate::scenes::DEFAULT)]
+        #[arg(default_value = cosim::scenes::DEFAULT)]
         scene: String,
         /// MCAP output file. Default: <scene>.mcap in the current directory.
         #[arg(long, short)]

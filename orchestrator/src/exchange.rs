@@ -2,6 +2,7 @@
 //! and turn every way that can fail into a message that names the node.
 
 use crate::launch::NodeProcess;
+use crate::Error;
 use iceoryx2::sample::Sample;
 use schemas::services::{OrchestratorEnd, Svc, TransportError};
 use schemas::wire::{Command, CommandKind, Reply, ReplyKind, PROTOCOL_VERSION};
@@ -20,11 +21,13 @@ pub struct NodeLink {
     pub x: Vec<f64>,
     /// Time spent waiting on this node's replies (exchange + its compute), seconds, per request.
     pub waits: Vec<f64>,
+    /// The payload of the last state received.
+    state: Vec<f64>,
 }
 
 impl NodeLink {
     /// Wait for a freshly started node to open its ports and say Hello.
-    pub fn connect(process: NodeProcess, end: OrchestratorEnd, timeout: Duration) -> Result<Self, String> {
+    pub fn connect(process: NodeProcess, end: OrchestratorEnd, timeout: Duration) -> Result<Self, Error> {
         let mut link = Self {
             process,
             end,
@@ -32,12 +35,18 @@ impl NodeLink {
             solver: String::new(),
             x: Vec::new(),
             waits: Vec::new(),
+            state: Vec::new(),
         };
         let role = link.process.role.clone();
         let proc_ = &mut link.process;
-        link.end
-            .wait_for_peer(timeout, || proc_.check())
-            .map_err(|e| format!("the {role} node did not connect: {e}"))?;
+        link.end.wait_for_peer(timeout, || proc_.check()).map_err(|e| {
+            let message = format!("the {role} node did not connect: {e}");
+            match e {
+                TransportError::Timeout(_) => Error::timeout(message),
+                TransportError::PeerGone(_) => Error::node_died(message),
+                TransportError::Ipc(_) => Error::ipc(message),
+            }
+        })?;
         let hello = link.receive("its hello")?;
         let h = *hello.user_header();
         match ReplyKind::from_u32(h.kind) {
@@ -46,12 +55,17 @@ impl NodeLink {
                 link.x = hello.payload().to_vec();
             }
             Some(ReplyKind::Hello) => {
-                return Err(format!(
+                return Err(Error::protocol(format!(
                     "the {role} node speaks protocol {} but cosim speaks {PROTOCOL_VERSION}",
                     h.value
-                ))
+                )))
             }
-            _ => return Err(format!("the {role} node sent {} instead of its hello", describe(&h))),
+            _ => {
+                return Err(Error::protocol(format!(
+                    "the {role} node sent {} instead of its hello",
+                    describe(&h)
+                )))
+            }
         }
         Ok(link)
     }
@@ -61,74 +75,108 @@ impl NodeLink {
     }
 
     /// Receive one reply; a `Reply::Error` becomes an error carrying the node's message.
-    pub fn receive(&mut self, what: &str) -> Result<ReplySample, String> {
+    pub fn receive(&mut self, what: &str) -> Result<ReplySample, Error> {
         let role = self.process.role.clone();
         let proc_ = &mut self.process;
         let start = Instant::now();
         let sample = self.end.receive(self.timeout, || proc_.check()).map_err(|e| match e {
-            TransportError::Timeout(s) => {
-                format!("the {role} node did not answer within {s:.1} s (waiting for {what})")
-            }
-            TransportError::PeerGone(m) => m,
+            TransportError::Timeout(s) => Error::timeout(format!(
+                "the {role} node did not answer within {s:.1} s (waiting for {what})"
+            )),
+            TransportError::PeerGone(m) => Error::node_died(m),
             // The wait is the orchestrator's own: the node did nothing wrong (yet).
-            e => format!("cosim's wait for the {role} node ({what}) failed: {e}"),
+            e => Error::ipc(format!("cosim's wait for the {role} node ({what}) failed: {e}")),
         })?;
         self.waits.push(start.elapsed().as_secs_f64());
         let h = *sample.user_header();
         if ReplyKind::from_u32(h.kind) == Some(ReplyKind::Error) {
-            let text = h.text();
-            return Err(match text.strip_prefix("step ") {
-                Some(rest) => format!("the {role} node failed at step {rest}"),
-                None => format!("the {role} node failed at step {}: {text}", h.step),
-            });
+            return Err(failed_at(&format!("the {role} node"), h.step, &h.text()));
         }
         Ok(sample)
     }
 
     /// Receive a `State` reply for `step`.
-    pub fn receive_state(&mut self, step: u64) -> Result<ReplySample, String> {
+    pub fn receive_state(&mut self, step: u64) -> Result<ReplySample, Error> {
         let s = self.receive(&format!("the state of step {step}"))?;
         let h = *s.user_header();
         if ReplyKind::from_u32(h.kind) != Some(ReplyKind::State) || h.step != step {
-            return Err(format!(
+            return Err(Error::protocol(format!(
                 "the {} node sent {} where the state of step {step} was due",
                 self.role(),
                 describe(&h)
-            ));
+            )));
         }
         Ok(s)
     }
 
-    /// Receive the `State` of `step` and copy its payload into `into` (the sample goes back
-    /// to shared memory at once).
-    pub fn receive_state_into(&mut self, step: u64, into: &mut Vec<f64>) -> Result<(), String> {
+    /// Receive the `State` of `step` and keep a copy of its payload (the sample goes back to
+    /// shared memory at once).
+    fn keep_state(&mut self, step: u64) -> Result<(), Error> {
         let reply = self.receive_state(step)?;
-        into.clear();
-        into.extend_from_slice(reply.payload());
+        self.state.clear();
+        self.state.extend_from_slice(reply.payload());
         Ok(())
     }
 
     /// Send a command with a payload of `len` values written by `fill`.
-    pub fn send(&mut self, cmd: Command, len: usize, fill: impl FnOnce(&mut [f64])) -> Result<(), String> {
+    pub fn send(&mut self, cmd: Command, len: usize, fill: impl FnOnce(&mut [f64])) -> Result<(), Error> {
         self.end
             .send(cmd, len, fill)
-            .map_err(|e| format!("sending to the {} node: {e}", self.role()))
+            .map_err(|e| Error::ipc(format!("sending to the {} node: {e}", self.role())))
     }
 
     /// Ask the node to finish, wait for its goodbye and for the process to exit 0.
-    pub fn finish(&mut self, step: u64, t: f64) -> Result<(), String> {
+    pub fn finish(&mut self, step: u64, t: f64) -> Result<(), Error> {
         self.send(Command::new(CommandKind::Finish, step, t, 0.0), 0, |_| {})?;
         let bye = self.receive("its goodbye")?;
         let kind = ReplyKind::from_u32(bye.user_header().kind);
         drop(bye);
         if kind != Some(ReplyKind::Bye) {
-            return Err(format!("the {} node did not say goodbye", self.role()));
+            return Err(Error::protocol(format!("the {} node did not say goodbye", self.role())));
         }
         let status = self.process.wait_exit(self.timeout)?;
         if !status.success() {
-            return Err(format!("the {} node exited with {status} after finishing", self.role()));
+            return Err(Error::node_died(format!(
+                "the {} node exited with {status} after finishing",
+                self.role()
+            )));
         }
         Ok(())
+    }
+}
+
+impl crate::Participant for NodeLink {
+    fn role(&self) -> &str {
+        &self.process.role
+    }
+
+    fn solver(&self) -> &str {
+        &self.solver
+    }
+
+    fn hello(&self) -> &[f64] {
+        &self.x
+    }
+
+    fn start(&mut self) -> Result<(), Error> {
+        self.keep_state(0)
+    }
+
+    fn advance(&mut self, cmd: Command, input: &[f64]) -> Result<(), Error> {
+        self.send(cmd, input.len(), |p| p.copy_from_slice(input))?;
+        self.keep_state(cmd.step)
+    }
+
+    fn state(&self) -> &[f64] {
+        &self.state
+    }
+
+    fn last_wait(&self) -> Option<f64> {
+        self.waits.last().copied()
+    }
+
+    fn finish(&mut self, step: u64, t: f64) -> Result<(), Error> {
+        NodeLink::finish(self, step, t)
     }
 }
 
@@ -137,4 +185,13 @@ fn describe(h: &Reply) -> String {
         Some(k) => format!("{k:?} (step {})", h.step),
         None => format!("an unknown reply kind {}", h.kind),
     }
+}
+
+/// A solver's report of a failure at `step` as an error naming `who` (`the membrane node`):
+/// a report that starts with `step N` names its own step.
+pub fn failed_at(who: &str, step: u64, text: &str) -> Error {
+    Error::node_failed(match text.strip_prefix("step ") {
+        Some(rest) => format!("{who} failed at step {rest}"),
+        None => format!("{who} failed at step {step}: {text}"),
+    })
 }

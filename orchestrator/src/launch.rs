@@ -4,9 +4,10 @@
 //! scene names. Its stderr is kept (the last lines) so that a crash can be reported with what
 //! the node said; a node that outlives its handle is killed.
 
+use crate::Error;
 use std::collections::VecDeque;
 use std::io::{BufRead, BufReader};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -23,14 +24,18 @@ pub struct NodeProcess {
 }
 
 impl NodeProcess {
-    /// Start the node for `role`: `command` from the scene, or this binary's built-in node.
-    pub fn spawn(role: &str, command: &[String], run: &str, scene_file: &Path) -> Result<Self, String> {
+    /// Start the node for `role`: `command` from the scene, or the built-in node, which
+    /// `program` runs as `PROGRAM node ROLE` (`None`: this executable, the `cosim` binary).
+    pub fn spawn(
+        role: &str,
+        command: &[String],
+        program: Option<&Path>,
+        run: &str,
+        scene_file: &Path,
+    ) -> Result<Self, Error> {
         let (program, mut args) = match command.split_first() {
             Some((p, rest)) => (p.into(), rest.to_vec()),
-            None => {
-                let exe = std::env::current_exe().map_err(|e| format!("cannot locate the cosim binary: {e}"))?;
-                (exe, vec!["node".to_string(), role.to_string()])
-            }
+            None => (built_in(program)?, vec!["node".to_string(), role.to_string()]),
         };
         args.extend([
             "--run".into(),
@@ -47,7 +52,7 @@ impl NodeProcess {
             .stdout(Stdio::null())
             .stderr(Stdio::piped())
             .spawn()
-            .map_err(|e| format!("cannot start the {role} node `{shown}`: {e}"))?;
+            .map_err(|e| Error::node_start(format!("cannot start the {role} node `{shown}`: {e}")))?;
         let stderr = Arc::new(Mutex::new(VecDeque::new()));
         if let Some(pipe) = child.stderr.take() {
             let sink = Arc::clone(&stderr);
@@ -74,7 +79,8 @@ impl NodeProcess {
         self.child.id()
     }
 
-    /// Ok while the process runs; once it has exited, a message naming it and how it ended.
+    /// Ok while the process runs; once it has exited, a message naming it and how it ended
+    /// (what the transport's waits report as their peer gone).
     pub fn check(&mut self) -> Result<(), String> {
         if self.status.is_none() {
             match self.child.try_wait() {
@@ -117,7 +123,7 @@ impl NodeProcess {
     }
 
     /// Wait up to `timeout` for the process to exit by itself; kill it after that.
-    pub fn wait_exit(&mut self, timeout: Duration) -> Result<ExitStatus, String> {
+    pub fn wait_exit(&mut self, timeout: Duration) -> Result<ExitStatus, Error> {
         let start = Instant::now();
         loop {
             match self.child.try_wait() {
@@ -128,14 +134,14 @@ impl NodeProcess {
                 Ok(None) if start.elapsed() < timeout => std::thread::sleep(Duration::from_millis(2)),
                 Ok(None) => {
                     self.kill();
-                    return Err(format!(
+                    return Err(Error::timeout(format!(
                         "the {} node (pid {}) did not exit within {:.1} s and was killed",
                         self.role,
                         self.pid(),
                         timeout.as_secs_f64()
-                    ));
+                    )));
                 }
-                Err(e) => return Err(format!("cannot wait for the {} node: {e}", self.role)),
+                Err(e) => return Err(Error::node_died(format!("cannot wait for the {} node: {e}", self.role))),
             }
         }
     }
@@ -145,6 +151,14 @@ impl NodeProcess {
             let _ = self.child.kill();
             self.status = self.child.wait().ok();
         }
+    }
+}
+
+/// The program of the built-in nodes: `program`, or this executable.
+fn built_in(program: Option<&Path>) -> Result<PathBuf, Error> {
+    match program {
+        Some(p) => Ok(p.to_path_buf()),
+        None => std::env::current_exe().map_err(|e| Error::node_start(format!("cannot locate the cosim binary: {e}"))),
     }
 }
 

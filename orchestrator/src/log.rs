@@ -5,6 +5,7 @@
 //! stream (no summary needed) read everything up to there. The scene as run is stored both as
 //! a metadata record and as an attachment.
 
+use crate::Error;
 use foxglove::Encode;
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
@@ -15,7 +16,8 @@ use std::time::{Duration, Instant};
 pub const FLUSH_EVERY: Duration = Duration::from_millis(200);
 
 pub struct McapLog {
-    writer: mcap::Writer<BufWriter<File>>,
+    /// `None`: a log that writes nothing ([`McapLog::discard`]).
+    writer: Option<mcap::Writer<BufWriter<File>>>,
     channels: HashMap<&'static str, u16>,
     sequence: u32,
     last_flush: Instant,
@@ -27,20 +29,21 @@ fn nanos(t: f64) -> u64 {
 }
 
 impl McapLog {
-    pub fn create(path: &Path, scene_toml: &str, title: &str) -> Result<Self, String> {
-        let err = |e: mcap::McapError| format!("{}: {e}", path.display());
+    pub fn create(path: &Path, scene_toml: &str, title: &str) -> Result<Self, Error> {
+        let err = |e: mcap::McapError| Error::io(format!("{}: {e}", path.display()));
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             // create_dir_all says "File exists" of a parent that is a file: say what is wrong.
             if let Some(file) = dir.ancestors().find(|a| a.exists()).filter(|a| !a.is_dir()) {
-                return Err(format!(
+                return Err(Error::io(format!(
                     "{}: cannot create the log: {} is not a directory",
                     path.display(),
                     file.display()
-                ));
+                )));
             }
-            std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create the directory: {e}", dir.display()))?;
+            std::fs::create_dir_all(dir)
+                .map_err(|e| Error::io(format!("{}: cannot create the directory: {e}", dir.display())))?;
         }
-        let file = File::create(path).map_err(|e| format!("{}: cannot create: {e}", path.display()))?;
+        let file = File::create(path).map_err(|e| Error::io(format!("{}: cannot create: {e}", path.display())))?;
         let mut writer = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .profile("")
@@ -66,7 +69,7 @@ impl McapLog {
             })
             .map_err(err)?;
         Ok(Self {
-            writer,
+            writer: Some(writer),
             channels: HashMap::new(),
             sequence: 0,
             last_flush: Instant::now(),
@@ -74,17 +77,27 @@ impl McapLog {
         })
     }
 
-    fn channel<T: Encode>(&mut self, topic: &'static str) -> Result<u16, String> {
+    /// A log that writes nothing, for work whose caller asked for none.
+    pub fn discard() -> Self {
+        Self {
+            writer: None,
+            channels: HashMap::new(),
+            sequence: 0,
+            last_flush: Instant::now(),
+            buf: Vec::new(),
+        }
+    }
+
+    fn channel<T: Encode>(&mut self, writer: &mut mcap::Writer<BufWriter<File>>, topic: &'static str) -> Result<u16, Error> {
         if let Some(&id) = self.channels.get(topic) {
             return Ok(id);
         }
-        let err = |e: mcap::McapError| format!("MCAP channel {topic}: {e}");
+        let err = |e: mcap::McapError| Error::io(format!("MCAP channel {topic}: {e}"));
         let schema_id = match schemas::topics::schema::<T>() {
-            Some(s) => self.writer.add_schema(&s.name, &s.encoding, &s.data).map_err(err)?,
+            Some(s) => writer.add_schema(&s.name, &s.encoding, &s.data).map_err(err)?,
             None => 0,
         };
-        let id = self
-            .writer
+        let id = writer
             .add_channel(schema_id, topic, &T::get_message_encoding(), &BTreeMap::new())
             .map_err(err)?;
         self.channels.insert(topic, id);
@@ -92,11 +105,26 @@ impl McapLog {
     }
 
     /// Log `msg` on `topic` at simulation time `t`.
-    pub fn write<T: Encode>(&mut self, topic: &'static str, t: f64, msg: &T) -> Result<(), String> {
-        let channel_id = self.channel::<T>(topic)?;
+    pub fn write<T: Encode>(&mut self, topic: &'static str, t: f64, msg: &T) -> Result<(), Error> {
+        let Some(mut writer) = self.writer.take() else {
+            return Ok(());
+        };
+        let written = self.write_with(&mut writer, topic, t, msg);
+        self.writer = Some(writer);
+        written
+    }
+
+    fn write_with<T: Encode>(
+        &mut self,
+        writer: &mut mcap::Writer<BufWriter<File>>,
+        topic: &'static str,
+        t: f64,
+        msg: &T,
+    ) -> Result<(), Error> {
+        let channel_id = self.channel::<T>(writer, topic)?;
         self.buf.clear();
         msg.encode(&mut self.buf)
-            .map_err(|e| format!("encoding {topic}: {e:?}"))?;
+            .map_err(|e| Error::io(format!("encoding {topic}: {e:?}")))?;
         self.sequence = self.sequence.wrapping_add(1);
         let header = mcap::records::MessageHeader {
             channel_id,
@@ -104,24 +132,26 @@ impl McapLog {
             log_time: nanos(t),
             publish_time: nanos(t),
         };
-        self.writer
+        writer
             .write_to_known_channel(&header, &self.buf)
-            .map_err(|e| format!("writing {topic}: {e}"))?;
+            .map_err(|e| Error::io(format!("writing {topic}: {e}")))?;
         if self.last_flush.elapsed() >= FLUSH_EVERY {
-            self.flush()?;
+            // Close the current chunk and push it to the file.
+            self.last_flush = Instant::now();
+            writer
+                .flush()
+                .map_err(|e| Error::io(format!("flushing the MCAP log: {e}")))?;
         }
         Ok(())
     }
 
-    /// Close the current chunk and push it to the file.
-    pub fn flush(&mut self) -> Result<(), String> {
-        self.last_flush = Instant::now();
-        self.writer.flush().map_err(|e| format!("flushing the MCAP log: {e}"))
-    }
-
     /// Write the summary and footer.
-    pub fn finish(mut self) -> Result<(), String> {
-        self.writer.finish().map_err(|e| format!("closing the MCAP log: {e}"))?;
+    pub fn finish(self) -> Result<(), Error> {
+        if let Some(mut writer) = self.writer {
+            writer
+                .finish()
+                .map_err(|e| Error::io(format!("closing the MCAP log: {e}")))?;
+        }
         Ok(())
     }
 }

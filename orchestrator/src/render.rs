@@ -9,6 +9,8 @@ use foxglove::messages::{PackedElementField, PointCloud};
 use plotters::prelude::*;
 use prost::Message;
 use schemas::particle::Kind;
+use crate::logread::MembraneStateMsg;
+use crate::Error;
 use schemas::topics::{FLUID_PARTICLES, MEMBRANE_STATE};
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::fmt;
@@ -36,13 +38,6 @@ const MEMBRANE_PARTICLE: RGBColor = RGBColor(40, 160, 40);
 /// The membrane line eta(x); tests/render.rs counts its pixels.
 const MEMBRANE_LINE: RGBColor = RGBColor(0, 90, 0);
 const TRACK: RGBColor = RGBColor(200, 0, 160);
-
-/// What went wrong, by whose fault: the input (exit 2) or writing the picture (exit 1).
-#[derive(Debug)]
-pub enum RenderError {
-    BadInput(String),
-    Failed(String),
-}
 
 /// What to draw. Empty `times`: [`DEFAULT_PANELS`] instants evenly over the run. `track`: ids
 /// of particles whose paths are drawn (a caller that knows "marked" particles passes theirs).
@@ -83,15 +78,6 @@ pub struct Picture {
     pub stopped_early: Option<String>,
 }
 
-/// The membrane fields drawn; tags as `schemas::topics::MembraneState` encodes them.
-#[derive(Clone, PartialEq, prost::Message)]
-struct MembraneMsg {
-    #[prost(double, repeated, tag = "3")]
-    x: Vec<f64>,
-    #[prost(double, repeated, tag = "4")]
-    eta: Vec<f64>,
-}
-
 struct Particle {
     x: f64,
     y: f64,
@@ -106,10 +92,11 @@ enum Topic {
     Membrane,
 }
 
-/// Render `input` to `out` as `req` asks.
-pub fn render(input: &Path, out: &Path, req: &Request) -> Result<Picture, RenderError> {
+/// Render `input` to `out` as `req` asks. A log that cannot be read or has nothing to draw is
+/// [`Error::BadInput`]; a picture that cannot be written, [`Error::Io`].
+pub fn render(input: &Path, out: &Path, req: &Request) -> Result<Picture, Error> {
     let name = input.display().to_string();
-    let bad = |e: String| RenderError::BadInput(format!("{name}: {e}"));
+    let bad = |e: String| Error::bad_input(format!("{name}: {e}"));
     if let Some(t) = req.times.iter().find(|t| !t.is_finite()) {
         return Err(bad(format!("time {t} is not a number")));
     }
@@ -153,7 +140,7 @@ pub fn render(input: &Path, out: &Path, req: &Request) -> Result<Picture, Render
         .fold(f64::NEG_INFINITY, f64::max);
     let tracked: HashSet<u32> = req.track.iter().copied().collect();
     let mut clouds: HashMap<usize, Vec<Particle>> = HashMap::new();
-    let mut states: HashMap<usize, MembraneMsg> = HashMap::new();
+    let mut states: HashMap<usize, MembraneStateMsg> = HashMap::new();
     let mut paths: BTreeMap<u32, Vec<(f64, f64, f64)>> = BTreeMap::new();
     let mut counts = (0, 0);
     each_message(&bytes, |topic, t, data| {
@@ -180,7 +167,7 @@ pub fn render(input: &Path, out: &Path, req: &Request) -> Result<Picture, Render
                 let i = counts.1;
                 counts.1 += 1;
                 if wanted_states.contains(&i) {
-                    let m = MembraneMsg::decode(data).map_err(|e| format!("{MEMBRANE_STATE} at t = {t}: {e}"))?;
+                    let m = MembraneStateMsg::decode(data).map_err(|e| format!("{MEMBRANE_STATE} at t = {t}: {e}"))?;
                     states.insert(i, m);
                 }
             }
@@ -222,23 +209,13 @@ fn each_message(
     bytes: &[u8],
     mut f: impl FnMut(Topic, f64, &[u8]) -> Result<(), String>,
 ) -> Result<Option<String>, String> {
-    let stream = mcap::MessageStream::new(bytes).map_err(|e| format!("not a readable MCAP file: {e}"))?;
-    let mut read_any = false;
-    for m in stream {
-        let m = match m {
-            Ok(m) => m,
-            Err(e) if read_any => return Ok(Some(e.to_string())),
-            Err(e) => return Err(format!("not a readable MCAP file: {e}")),
-        };
-        read_any = true;
-        let topic = match m.channel.topic.as_str() {
+    crate::logread::each_message(bytes, &[FLUID_PARTICLES, MEMBRANE_STATE], |topic, t, data| {
+        let topic = match topic {
             FLUID_PARTICLES => Topic::Particles,
-            MEMBRANE_STATE => Topic::Membrane,
-            _ => continue,
+            _ => Topic::Membrane,
         };
-        f(topic, m.log_time as f64 / 1e9, &m.data)?;
-    }
-    Ok(None)
+        f(topic, t, data)
+    })
 }
 
 /// Index of the time nearest `t` (the first of equals).
@@ -305,7 +282,7 @@ fn load_font() -> bool {
 /// What one panel shows; particle paths are drawn up to `until`, the time of its particles.
 struct Scene<'a> {
     particles: &'a [Particle],
-    membrane: Option<&'a MembraneMsg>,
+    membrane: Option<&'a MembraneStateMsg>,
     until: f64,
 }
 
@@ -334,8 +311,8 @@ fn draw(
     scenes: &[Scene],
     paths: &BTreeMap<u32, Vec<(f64, f64, f64)>>,
     labelled: bool,
-) -> Result<(), RenderError> {
-    let failed = |e: String| RenderError::Failed(format!("{}: {e}", out.display()));
+) -> Result<(), Error> {
+    let failed = |e: String| Error::io(format!("{}: {e}", out.display()));
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| failed(format!("cannot create {}: {e}", dir.display())))?;
     }

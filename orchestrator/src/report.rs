@@ -28,9 +28,12 @@ pub struct Stats {
 }
 
 impl Stats {
-    /// One reply: `wait` for it, `own` of it the node's compute.
-    pub fn record_exchange(&mut self, wait: f64, own: f64, membrane: bool) {
-        self.exchange_seconds.push((wait - own).max(0.0));
+    /// One reply: `wait` for it (`None` in-process: no exchange), `own` of it the solver's
+    /// compute.
+    pub fn record_exchange(&mut self, wait: Option<f64>, own: f64, membrane: bool) {
+        if let Some(wait) = wait {
+            self.exchange_seconds.push((wait - own).max(0.0));
+        }
         if membrane {
             self.membrane_seconds += own;
         } else {

@@ -1,5 +1,6 @@
 //! Built-in scenes, shipped inside the binary, and how a SCENE argument is resolved.
 
+use crate::Error;
 use std::path::Path;
 
 /// (name, TOML text) of every built-in scene.
@@ -28,22 +29,44 @@ pub fn built_in(name: &str) -> Option<&'static str> {
     BUILT_IN.iter().find(|(n, _)| *n == name).map(|(_, t)| *t)
 }
 
+/// The name, and the title (its `title = "..."` line), of every built-in scene.
+pub fn titles() -> impl Iterator<Item = (&'static str, &'static str)> {
+    BUILT_IN.iter().map(|(name, text)| {
+        let title = text.lines().find_map(|l| l.strip_prefix("title = ")).unwrap_or("");
+        (*name, title.trim_matches('"'))
+    })
+}
+
+/// The text of the built-in scene `name`.
+pub fn show(name: &str) -> Result<&'static str, Error> {
+    built_in(name).ok_or_else(|| Error::bad_input(format!("no built-in scene `{name}` (see `cosim scenes`)")))
+}
+
+/// What messages call the scene argument `arg`: the file, or `NAME (built-in)`.
+pub fn source_name(arg: &str) -> String {
+    if Path::new(arg).exists() || built_in(arg).is_none() {
+        arg.to_string()
+    } else {
+        format!("{arg} (built-in)")
+    }
+}
+
 /// A scene argument is a file if one exists at that path, else a built-in name.
-/// Returns (a name for messages, the TOML text).
-pub fn resolve(arg: &str) -> Result<(String, String), String> {
+/// Returns (a name for messages, [`source_name`], and the TOML text).
+pub fn resolve(arg: &str) -> Result<(String, String), Error> {
     let path = Path::new(arg);
     if path.exists() {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{arg}: cannot read: {e}"))?;
-        return Ok((arg.to_string(), text));
+        let text = std::fs::read_to_string(path).map_err(|e| Error::bad_input(format!("{arg}: cannot read: {e}")))?;
+        return Ok((source_name(arg), text));
     }
     if let Some(text) = built_in(arg) {
-        return Ok((format!("{arg} (built-in)"), text.to_string()));
+        return Ok((source_name(arg), text.to_string()));
     }
     let names: Vec<&str> = BUILT_IN.iter().map(|(n, _)| *n).collect();
-    Err(format!(
+    Err(Error::bad_input(format!(
         "{arg}: no such file, and no built-in scene of that name (built-in: {})",
         names.join(", ")
-    ))
+    )))
 }
 
 /// A name for the scene's default output file.

@@ -3,15 +3,16 @@
 //! (an error, the end of the run) leaves nothing behind; the folders of a process that was
 //! killed outright (SIGKILL) are removed by the next run ([`reclaim_stale`]).
 
+use crate::Error;
 use std::path::PathBuf;
 
 pub struct TempDir(PathBuf);
 
 impl TempDir {
     /// `<temp>/cosim-<pid>-<name>`, created empty: the pid says whose it is.
-    pub fn create(name: &str) -> Result<Self, String> {
+    pub fn create(name: &str) -> Result<Self, Error> {
         let dir = std::env::temp_dir().join(format!("cosim-{}-{name}", std::process::id()));
-        std::fs::create_dir_all(&dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
+        std::fs::create_dir_all(&dir).map_err(|e| Error::io(format!("{}: cannot create: {e}", dir.display())))?;
         Ok(Self(dir))
     }
 

@@ -22,8 +22,13 @@ pub const FLUID_PARTICLES: &str = "/fluid/particles";
 pub const FLUID_DIAGNOSTICS: &str = "/fluid/diagnostics";
 /// Per logged step of a coupled run: the coupling iteration's record ([`CouplingStep`]).
 pub const COUPLING: &str = "/coupling";
-/// Per logged step of a coupled run: the loads the fluid put on the membrane ([`FluidLoads`]).
+/// Per logged step of a coupled run: the loads the membrane got for the step ([`FluidLoads`]).
 pub const FLUID_LOADS: &str = "/fluid/loads";
+/// Per logged step of a coupled run, and its start (step 0): the loads the fluid returned at
+/// the step's last pass, from the boundary of that step's `/membrane/state` ([`FluidLoads`]).
+/// With explicit coupling they are the next step's `/fluid/loads`; with implicit coupling,
+/// what the iteration's last pass gave.
+pub const FLUID_RETURNED: &str = "/fluid/returned";
 /// Per completed `output.period`: the flux through `fluid.flux_section` ([`FluxPeriod`]).
 pub const FLUID_FLUX: &str = "/fluid/flux";
 /// With every particle snapshot: the particles marked by `fluid.marked_x` ([`MarkedParticles`]).
@@ -228,8 +233,7 @@ pub struct FluidLoads {
     pub step: u64,
     /// Membrane node positions.
     pub x: Vec<f64>,
-    /// Pressure load f_p = p(x, eta) and viscous load f_v at each node, as the membrane got them
-    /// for its next step.
+    /// Pressure load f_p = p(x, eta) and viscous load f_v at each node.
     pub f_p: Vec<f64>,
     pub f_v: Vec<f64>,
 }

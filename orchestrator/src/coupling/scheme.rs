@@ -5,15 +5,16 @@ use super::aitken::Aitken;
 use super::iqn_ils::IqnIls;
 use super::relaxation::Constant;
 use super::{relative_change, Acceleration};
+use crate::Error;
 use schemas::scene::{AccelerationKind, CouplingScheme, CouplingSection};
 
 /// The two sides of one step as the scheme drives them. `iteration` 0 starts the step; a
 /// later one repeats it from the same start.
 pub trait Participants {
     /// The membrane's step with `loads` = [f_p, f_v]; writes its boundary [eta, eta_t].
-    fn membrane(&mut self, iteration: u32, loads: &[f64], boundary: &mut [f64]) -> Result<(), String>;
+    fn membrane(&mut self, iteration: u32, loads: &[f64], boundary: &mut [f64]) -> Result<(), Error>;
     /// The fluid's step with `boundary` = [eta, eta_t]; writes its loads [f_p, f_v].
-    fn fluid(&mut self, iteration: u32, boundary: &[f64], loads: &mut [f64]) -> Result<(), String>;
+    fn fluid(&mut self, iteration: u32, boundary: &[f64], loads: &mut [f64]) -> Result<(), Error>;
 }
 
 /// What one step did, for the log.
@@ -33,7 +34,8 @@ pub struct Coupler {
     max_iterations: u32,
     acceleration: Box<dyn Acceleration>,
     /// The loads the membrane gets next: the last ones the fluid returned (implicit: the
-    /// converged ones). Zero before the first step.
+    /// converged ones); before the first step, those of the fluid's start state (zero unless
+    /// [`Coupler::start_from`] says otherwise).
     loads: Vec<f64>,
     /// The loads the membrane got in the last step, as logged.
     used: Vec<f64>,
@@ -63,12 +65,17 @@ impl Coupler {
         }
     }
 
+    /// The membrane's first step gets `loads` = [f_p, f_v]: the fluid's at its start.
+    pub fn start_from(&mut self, loads: &[f64]) {
+        self.loads.copy_from_slice(loads);
+    }
+
     /// The loads the membrane was given in the last step, `[f_p, f_v]`.
     pub fn used_loads(&self) -> &[f64] {
         &self.used
     }
 
-    pub fn step(&mut self, p: &mut impl Participants) -> Result<StepRecord, String> {
+    pub fn step(&mut self, p: &mut impl Participants) -> Result<StepRecord, Error> {
         let mut rec = StepRecord::default();
         let mut x = std::mem::take(&mut self.loads);
         for k in 0.. {
@@ -125,7 +132,7 @@ mod tests {
     }
 
     impl Participants for Oscillator {
-        fn membrane(&mut self, iteration: u32, loads: &[f64], boundary: &mut [f64]) -> Result<(), String> {
+        fn membrane(&mut self, iteration: u32, loads: &[f64], boundary: &mut [f64]) -> Result<(), Error> {
             if iteration == 0 {
                 self.start = self.now;
             }
@@ -139,7 +146,7 @@ mod tests {
             Ok(())
         }
 
-        fn fluid(&mut self, _iteration: u32, boundary: &[f64], loads: &mut [f64]) -> Result<(), String> {
+        fn fluid(&mut self, _iteration: u32, boundary: &[f64], loads: &mut [f64]) -> Result<(), Error> {
             loads[0] = -self.ma * (boundary[1] - self.start.1) / self.dt;
             loads[1] = 0.0;
             Ok(())
