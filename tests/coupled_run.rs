@@ -30,16 +30,6 @@ struct FluidDiagnosticsMsg {
     fluid_area: f64,
 }
 
-#[derive(Clone, PartialEq, prost::Message)]
-struct LoadsMsg {
-    #[prost(uint64, tag = "2")]
-    step: u64,
-    #[prost(double, repeated, tag = "4")]
-    f_p: Vec<f64>,
-    #[prost(double, repeated, tag = "5")]
-    f_v: Vec<f64>,
-}
-
 /// The amplitude of the first Fourier mode cos(2 pi x / L) of each logged membrane state,
 /// and its angular frequency from the mean spacing of the zero crossings.
 fn mode_frequency(path: &Path) -> (f64, Vec<f64>) {
@@ -267,34 +257,116 @@ fn a_killed_fluid_node_stops_a_coupled_run_within_two_seconds() {
     }
 }
 
+/// `cosim run glass` to t = 0.2 (100 steps) with `sets`, logged to `name`.mcap.
+fn glass_log(name: &str, sets: &[&str]) -> std::path::PathBuf {
+    let out = out_file(name);
+    let mut args = vec!["run", "glass", "--quiet", "--set", "time.t_end=0.2", "--out", out.to_str().unwrap()];
+    for s in sets {
+        args.extend(["--set", s]);
+    }
+    run_ok(&args);
+    out
+}
+
+/// `cosim replay` of `log`: its exit code, stdout and stderr.
+fn replay_cli(log: &Path, args: &[&str]) -> (Option<i32>, String, String) {
+    let out = cosim().arg("replay").arg(log).args(args).output().expect("cosim starts");
+    let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
+    (out.status.code(), text(&out.stdout), text(&out.stderr))
+}
+
+/// The library's replay of `log`'s `role`, in-process, with `overrides`.
+fn replay_lib(log: &Path, role: cosim::Role, overrides: &[&str]) -> cosim::Replay {
+    let options = cosim::ReplayOptions {
+        overrides: overrides.iter().map(|o| o.to_string()).collect(),
+        quiet: true,
+        backend: cosim::Backend::InProcess,
+        ..cosim::ReplayOptions::new(role)
+    };
+    cosim::replay(log, &options).expect("the replay runs")
+}
+
 #[test]
 fn the_membrane_replayed_against_the_logged_loads_reproduces_its_logged_states() {
     for scheme in ["explicit", "implicit"] {
-        let out = out_file(&format!("replay-{scheme}"));
-        let set = [format!("coupling.scheme={scheme}"), "time.t_end=0.2".to_string()];
-        run_ok(&[
-            "run",
-            "glass",
-            "--quiet",
-            "--set",
-            &set[0],
-            "--set",
-            &set[1],
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        let scene = schemas::scene::Scene::load("glass", include_str!("../orchestrator/src/scenes/glass.toml"), &set)
-            .expect("the scene loads");
-        let mut membrane = membrane_node::model::Membrane::from_scene(&scene).expect("membrane builds");
+        let out = glass_log(&format!("replay-{scheme}"), &[&format!("coupling.scheme={scheme}")]);
         let loads: Vec<LoadsMsg> = decode(&out, "/fluid/loads");
-        let states: Vec<MembraneStateMsg> = decode(&out, "/membrane/state");
         assert_eq!(loads.len(), 100);
-        for (l, s) in loads.iter().zip(&states[1..]) {
-            assert_eq!(l.step, s.step);
-            membrane.advance(&l.f_p, &l.f_v).expect("the replayed step runs");
-            assert_eq!(membrane.eta(), s.eta.as_slice(), "{scheme}: step {} differs", s.step);
-        }
+        // as processes, from the command line
+        let (code, table, err) = replay_cli(&out, &["--role", "membrane", "--quiet"]);
+        assert_eq!(code, Some(0), "{err}");
+        assert!(table.contains("100 steps") && table.contains("identical to the log, bit for bit"), "{table}");
+        // in-process, from the library: every logged eta, eta_t, volume and lambda, bit for bit
+        let r = replay_lib(&out, cosim::Role::Membrane, &[]);
+        assert_eq!(r.steps, 100);
+        assert!(r.identical(), "{scheme}: {r}");
+        let names: Vec<&str> = r.deviations.iter().map(|d| d.quantity).collect();
+        assert_eq!(names, ["eta", "eta_t", "volume", "lambda"]);
+        assert!(r.deviations.iter().all(|d| d.max == 0.0 && d.first_step.is_none()), "{r}");
     }
+}
+
+/// The fluid given the logged membrane boundary returns the logged loads, bit for bit, with
+/// explicit and with implicit coupling (the log holds the last pass of each step).
+#[test]
+fn the_fluid_replayed_against_the_logged_boundary_returns_its_logged_loads() {
+    for scheme in ["explicit", "implicit"] {
+        let out = glass_log(&format!("replay-fluid-{scheme}"), &[&format!("coupling.scheme={scheme}")]);
+        let returned: Vec<LoadsMsg> = decode(&out, "/fluid/returned");
+        assert_eq!(returned.len(), 101, "the start and every step");
+        let (code, table, err) = replay_cli(&out, &["--role", "fluid", "--quiet"]);
+        assert_eq!(code, Some(0), "{err}");
+        assert!(table.contains("identical to the log, bit for bit"), "{table}");
+        let r = replay_lib(&out, cosim::Role::Fluid, &[]);
+        assert_eq!((r.steps, r.solver.as_str()), (100, "mps-hs-hl"));
+        assert!(r.identical(), "{scheme}: {r}");
+        assert_eq!(r.deviations.len(), 2, "f_p and f_v");
+    }
+}
+
+/// Another membrane solver against the same loads: a measurement, exit 0, with the deviation
+/// per quantity and the first step that differs; its own log replays to itself.
+#[test]
+fn another_membrane_solver_replayed_against_the_logged_loads_deviates_measurably() {
+    let out = glass_log("replay-newmark", &[]);
+    let newmark = out_file("replay-newmark-replayed");
+    let set = "membrane.solver=dmf-newmark";
+    let (code, table, err) = replay_cli(
+        &out,
+        &["--role", "membrane", "--set", set, "--quiet", "--out", newmark.to_str().unwrap()],
+    );
+    assert_eq!(code, Some(0), "{err}");
+    assert!(table.contains("dmf-newmark; the log's: dmf-exact") && table.contains("differs from the log from step 1"), "{table}");
+    let r = replay_lib(&out, cosim::Role::Membrane, &[set]);
+    assert_eq!(r.first_difference(), Some(1), "{r}");
+    for d in r.deviations.iter().filter(|d| d.quantity != "volume") {
+        assert!(d.max > 0.0 && d.max.is_finite() && d.rms > 0.0 && d.rms <= d.max, "{r}");
+        assert!(d.first_step.is_some(), "{r}");
+    }
+    // eta moves by a small fraction of the membrane's travel: both solvers are second order
+    let eta = &r.deviations[0];
+    assert!(eta.max < 1e-3, "{r}");
+    // the replay's log holds its inputs and states: replayed by the same solver, identical
+    let states: Vec<MembraneStateMsg> = decode(&newmark, "/membrane/state");
+    assert_eq!(states.len(), 101);
+    assert!(replay_lib(&newmark, cosim::Role::Membrane, &[set]).identical());
+}
+
+/// A log with nothing coupled in it: a clear message naming the log and what it lacks, exit 2.
+#[test]
+fn replaying_a_log_without_coupled_data_is_refused_as_bad_input() {
+    let out = out_file("replay-string");
+    run_ok(&["run", "string", "--quiet", "--set", "time.t_end=0.05", "--out", out.to_str().unwrap()]);
+    let (code, _, err) = replay_cli(&out, &["--role", "membrane"]);
+    assert_eq!(code, Some(2), "{err}");
+    let o = out.display().to_string();
+    assert!(err.contains(&o) && err.contains("/fluid/loads") && err.contains("membrane alone"), "{err}");
+    let (code, _, err) = replay_cli(&out, &["--role", "fluid"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains(&o) && err.contains("no fluid"), "{err}");
+    let (code, _, err) = replay_cli(Path::new("/nonexistent/run.mcap"), &["--role", "membrane"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("/nonexistent/run.mcap"), "{err}");
 }
 
 /// Each value's bits: equal bits, not just equal values (0.0 and -0.0 differ here).

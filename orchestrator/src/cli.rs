@@ -63,6 +63,26 @@ pub enum Cmd {
         #[arg(long, value_delimiter = ',', value_name = "ID,...")]
         track: Vec<u32>,
     },
+    /// Drive one side of a logged coupled run again with the inputs the log recorded, and
+    /// compare its outputs with the logged ones: per quantity the largest and RMS deviation and
+    /// the first step that differs. Exit 0 when the replay ran, whatever it found.
+    Replay {
+        /// The MCAP log of a coupled run.
+        log: PathBuf,
+        /// The side to replay: `membrane` (given the logged loads; compared on eta, eta_t,
+        /// volume, lambda) or `fluid` (given the logged membrane boundary; compared on f_p, f_v).
+        #[arg(long)]
+        role: cosim::Role,
+        /// Override a key of the logged scene, e.g. `--set membrane.solver=dmf-newmark` (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        overrides: Vec<String>,
+        /// Log the replay (the inputs and the replayed side's states) to this MCAP file.
+        #[arg(long, short)]
+        out: Option<PathBuf>,
+        /// No progress on stderr.
+        #[arg(long, short)]
+        quiet: bool,
+    },
     /// Measure solver speed.
     Bench {
         #[command(subcommand)]

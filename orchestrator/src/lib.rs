@@ -1,6 +1,7 @@
 //! cosim, the orchestrator of a fluid-membrane co-simulation, as a library: load a scene, run
 //! it (each solver a node process across iceoryx2 shared memory, or the built-in solvers in
-//! this process), log it to MCAP, draw a log ([`render`]).
+//! this process), log it to MCAP, replay one side of a logged run ([`replay()`]), draw a log
+//! ([`render`]).
 //!
 //! ```
 //! use cosim::{load_scene, run, RunOptions};
@@ -29,10 +30,11 @@ mod exchange;
 mod launch;
 mod launcher;
 mod log;
-mod logread;
+pub mod logread;
 mod participant;
 mod progress;
 pub mod render;
+pub mod replay;
 mod report;
 mod run;
 pub mod scenes;
@@ -45,6 +47,7 @@ pub use error::{Error, Failure, BAD_INPUT, FAILED};
 pub use exchange::NodeLink;
 pub use launcher::Backend;
 pub use participant::{InProcess, Participant};
+pub use replay::{replay, Replay, ReplayOptions, Role};
 pub use report::{CouplingSummary, FluidSummary, MembraneSummary, Summary};
 pub use run::{default_out, run, RunOptions};
 pub use schemas::scene::Scene;

@@ -88,7 +88,11 @@ impl McapLog {
         }
     }
 
-    fn channel<T: Encode>(&mut self, writer: &mut mcap::Writer<BufWriter<File>>, topic: &'static str) -> Result<u16, Error> {
+    fn channel<T: Encode>(
+        &mut self,
+        writer: &mut mcap::Writer<BufWriter<File>>,
+        topic: &'static str,
+    ) -> Result<u16, Error> {
         if let Some(&id) = self.channels.get(topic) {
             return Ok(id);
         }

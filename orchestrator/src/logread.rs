@@ -62,7 +62,8 @@ impl LogFile {
     /// The scene as run: the metadata record `scene`, key `toml`.
     pub fn scene_text(&self) -> Result<String, Error> {
         let bad = |why: String| Error::bad_input(format!("{}: {why}", self.name));
-        let reader = mcap::read::LinearReader::new(&self.bytes).map_err(|e| bad(format!("not a readable MCAP file: {e}")))?;
+        let reader =
+            mcap::read::LinearReader::new(&self.bytes).map_err(|e| bad(format!("not a readable MCAP file: {e}")))?;
         for record in reader {
             let Ok(mcap::records::Record::Metadata(m)) = record else {
                 continue;

@@ -53,6 +53,21 @@ fn dispatch(command: Cmd) -> Result<ExitCode, Error> {
             };
             render(&file, &out, &request)?
         }
+        Cmd::Replay {
+            log,
+            role,
+            overrides,
+            out,
+            quiet,
+        } => {
+            let options = cosim::ReplayOptions {
+                overrides,
+                out,
+                quiet,
+                ..cosim::ReplayOptions::new(role)
+            };
+            println!("{}", cosim::replay(&log, &options)?);
+        }
         Cmd::Bench { what } => bench(what)?,
         Cmd::Node {
             role,

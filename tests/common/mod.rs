@@ -167,29 +167,9 @@ pub fn alive(pid: u32) -> bool {
             .unwrap_or(true)
 }
 
-/// `/membrane/state` as protobuf; field numbers follow the declaration order of
-/// `schemas::topics::MembraneState`, which is what the embedded schema says.
-#[derive(Clone, PartialEq, prost::Message)]
-pub struct MembraneStateMsg {
-    #[prost(double, tag = "1")]
-    pub t: f64,
-    #[prost(uint64, tag = "2")]
-    pub step: u64,
-    #[prost(double, repeated, tag = "3")]
-    pub x: Vec<f64>,
-    #[prost(double, repeated, tag = "4")]
-    pub eta: Vec<f64>,
-    #[prost(double, repeated, tag = "5")]
-    pub eta_t: Vec<f64>,
-    #[prost(double, tag = "6")]
-    pub volume: f64,
-    #[prost(double, tag = "7")]
-    pub lambda: f64,
-    #[prost(uint32, tag = "8")]
-    pub iterations: u32,
-    #[prost(double, tag = "9")]
-    pub residual: f64,
-}
+/// `/membrane/state` and `/fluid/loads` as the library reads them back.
+#[allow(unused_imports)] // each test binary uses its own part
+pub use cosim::logread::{LoadsMsg, MembraneStateMsg};
 
 /// Every message on `topic`, decoded as `M`.
 pub fn decode<M: prost::Message + Default>(path: &Path, topic: &str) -> Vec<M> {
