@@ -19,7 +19,7 @@ pub enum Cmd {
     /// Run a scene (a TOML file or a built-in name) and log it to an MCAP file.
     Run {
         /// Scene file or built-in scene name (see `cosim scenes`).
-        #[arg(default_value = crate::scenes::DEFAULT)]
+        #[arg(default_value = cosim::scenes::DEFAULT)]
         scene: String,
         /// MCAP output file. Default: <scene>.mcap in the current directory.
         #[arg(long, short)]
@@ -62,6 +62,26 @@ pub enum Cmd {
         /// Particle ids (the `id` field) whose paths to draw, up to each panel's time.
         #[arg(long, value_delimiter = ',', value_name = "ID,...")]
         track: Vec<u32>,
+    },
+    /// Drive one side of a logged coupled run again with the inputs the log recorded, and
+    /// compare its outputs with the logged ones: per quantity the largest and RMS deviation and
+    /// the first step that differs. Exit 0 when the replay ran, whatever it found.
+    Replay {
+        /// The MCAP log of a coupled run.
+        log: PathBuf,
+        /// The side to replay: `membrane` (given the logged loads; compared on eta, eta_t,
+        /// volume, lambda) or `fluid` (given the logged membrane boundary; compared on f_p, f_v).
+        #[arg(long)]
+        role: cosim::Role,
+        /// Override a key of the logged scene, e.g. `--set membrane.solver=dmf-newmark` (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        overrides: Vec<String>,
+        /// Log the replay (the inputs and the replayed side's states) to this MCAP file.
+        #[arg(long, short)]
+        out: Option<PathBuf>,
+        /// No progress on stderr.
+        #[arg(long, short)]
+        quiet: bool,
     },
     /// Measure solver speed.
     Bench {
