@@ -503,3 +503,55 @@ fn a_fluid_failure_names_the_node_step_and_limit() {
         "{stderr}"
     );
 }
+
+/// Ctrl-Z, then `fg`: a stopped and continued orchestrator, node (built-in or on the Python
+/// SDK) or whole process group carries on, with the numbers of a run nobody stopped (an
+/// interrupted wait is no failure).
+#[test]
+fn a_stopped_and_continued_run_carries_on_with_the_same_numbers() {
+    use std::os::unix::process::CommandExt;
+    let glass = |out: &Path| {
+        let out = out.to_str().unwrap().to_string();
+        ["run", "glass", "--quiet", "--set", "time.t_end=4", "--out"].map(String::from).into_iter().chain([out]).collect::<Vec<_>>()
+    };
+    let reference = out_file("stopped-reference");
+    run_ok(&glass(&reference).iter().map(String::as_str).collect::<Vec<_>>());
+    let physics = |path: &Path| -> Vec<(String, u64, Vec<u8>)> {
+        let state = ["/membrane/state", "/fluid/particles", "/fluid/loads", "/fluid/returned"];
+        messages(path).into_iter().filter(|m| state.contains(&m.0.as_str())).collect()
+    };
+    let want = physics(&reference);
+    assert!(want.len() > 100, "{}", want.len());
+    let signal = |sig: &str, target: &str| {
+        let ok = std::process::Command::new("kill").args([sig, "--", target]).status().unwrap().success();
+        assert!(ok, "kill {sig} {target}");
+    };
+    // The Python dmf-exact gives the built-in solver's bits: the same reference holds for it.
+    let python = format!(
+        "membrane.command=[\"{}\", \"{}\"]",
+        python_exe().display(),
+        repo_root().join("examples/python/membrane_dmf.py").display()
+    );
+    for who in ["orchestrator", "membrane node", "process group", "python membrane node"] {
+        let out = out_file(&format!("stopped-{}", who.replace(' ', "-")));
+        let mut args = glass(&out);
+        if who.starts_with("python") {
+            args.extend(["--set".to_string(), python.clone()]);
+        }
+        let mut run = cosim().args(args).process_group(0).stderr(Stdio::piped()).spawn().unwrap();
+        let node = first_child(run.id());
+        std::thread::sleep(Duration::from_millis(500));
+        assert!(alive(run.id()), "{who}: the run ended before it could be stopped");
+        let target = match who {
+            "orchestrator" => run.id().to_string(),
+            "membrane node" | "python membrane node" => node.to_string(),
+            _ => format!("-{}", run.id()),
+        };
+        signal("-STOP", &target);
+        std::thread::sleep(Duration::from_millis(1500));
+        signal("-CONT", &target);
+        let end = run.wait_with_output().unwrap();
+        assert!(end.status.success(), "{who}: {}", String::from_utf8_lossy(&end.stderr));
+        assert!(physics(&out) == want, "{who}: the stopped run's states differ from the reference's");
+    }
+}

@@ -136,4 +136,10 @@ class Link:
             if waited >= next_check or waited >= timeout:
                 self._check(waited, timeout, what)
                 next_check = waited + POLL
-            self.listener.timed_wait(iox.Duration.from_secs_f64(min(POLL, max(timeout - waited, 0.0))))
+            try:
+                self.listener.timed_wait(iox.Duration.from_secs_f64(min(POLL, max(timeout - waited, 0.0))))
+            except iox.ListenerWaitError as e:
+                # A signal (the process stopped and continued: Ctrl-Z, then fg) cut the wait
+                # short: wait on.
+                if "InterruptSignal" not in str(e):
+                    raise

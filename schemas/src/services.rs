@@ -8,7 +8,7 @@
 //! quick) and then blocks on the event, waking at least every [`POLL`] to check the peer.
 
 use crate::wire::{Command, Reply, ReplyKind};
-use iceoryx2::port::listener::Listener;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -192,7 +192,12 @@ impl<Tx: Debug + Default + ZeroCopySend + 'static, Rx: Debug + ZeroCopySend + 's
                 return Err(TransportError::Timeout(waited.as_secs_f64()));
             }
             let block = POLL.min(timeout - waited);
-            self.listener.timed_wait(|_| {}, block).map_err(ipc("wait"))?;
+            match self.listener.timed_wait(|_| {}, block) {
+                // A signal (a stopped and continued process: Ctrl-Z, then fg) cut the wait
+                // short: that is no failure; wait on.
+                Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
+                Err(e) => return Err(ipc("wait")(e)),
+            }
         }
     }
 
