@@ -538,7 +538,7 @@ fn a_stopped_and_continued_run_carries_on_with_the_same_numbers() {
         if who.starts_with("python") {
             args.extend(["--set".to_string(), python.clone()]);
         }
-        let mut run = cosim().args(args).process_group(0).stderr(Stdio::piped()).spawn().unwrap();
+        let run = cosim().args(args).process_group(0).stderr(Stdio::piped()).spawn().unwrap();
         let node = first_child(run.id());
         std::thread::sleep(Duration::from_millis(500));
         assert!(alive(run.id()), "{who}: the run ended before it could be stopped");
