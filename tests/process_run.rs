@@ -555,3 +555,46 @@ fn a_stopped_and_continued_run_carries_on_with_the_same_numbers() {
         assert!(physics(&out) == want, "{who}: the stopped run's states differ from the reference's");
     }
 }
+
+/// Ctrl-C (SIGINT to the process group, as a terminal sends it) or SIGTERM to cosim: the run
+/// stops after the step under way, the nodes (built-in, or on the Python SDK) finish, the log is complete (its summary section
+/// and `/run/summary`), the exit code is the shell's for the signal, and nothing is left.
+#[test]
+fn a_signal_stops_the_run_cleanly_with_a_complete_log() {
+    use std::os::unix::process::CommandExt;
+    let before = cosim_temp_entries();
+    let python = format!(
+        "membrane.command=[\"{}\", \"{}\"]",
+        python_exe().display(),
+        repo_root().join("examples/python/membrane_dmf.py").display()
+    );
+    for (signal, target_group, code, outside) in [("-INT", true, 130, false), ("-TERM", false, 143, false), ("-INT", true, 130, true)] {
+        let out = out_file(&format!("signalled{signal}{}", if outside { "-python" } else { "" }));
+        let mut args: Vec<String> = endless_string(&out).map(String::from).to_vec();
+        if outside {
+            args.extend(["--set".to_string(), python.clone()]);
+        }
+        let run = cosim()
+            .args(args)
+            .process_group(0)
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let node = first_child(run.id());
+        std::thread::sleep(Duration::from_millis(500));
+        let target = if target_group { format!("-{}", run.id()) } else { run.id().to_string() };
+        assert!(std::process::Command::new("kill").args([signal, "--", &target]).status().unwrap().success());
+        let end = run.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&end.stderr);
+        assert_eq!(end.status.code(), Some(code), "{signal}: {stderr}");
+        assert!(stderr.contains("stopped by SIG") && stderr.contains(out.to_str().unwrap()), "{stderr}");
+        assert!(!alive(node), "{signal}: the node outlived the run");
+        let bytes = std::fs::read(&out).unwrap();
+        let summary = mcap::Summary::read(&bytes).expect("the log reads").expect("the log has its summary section");
+        assert!(summary.stats.is_some_and(|s| s.message_count > 0), "{signal}");
+        let ran = messages(&out).iter().filter(|m| m.0 == "/run/summary").count();
+        assert_eq!(ran, 1, "{signal}: /run/summary");
+    }
+    let left: Vec<String> = cosim_temp_entries().difference(&before).cloned().collect();
+    assert!(left.is_empty(), "left behind: {left:?}");
+}

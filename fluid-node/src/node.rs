@@ -18,7 +18,7 @@ use schemas::wire::{layout, Command, Reply, ReplyKind, FLAG_SNAPSHOT, PROTOCOL_V
 /// which meet at a spin barrier (measured in docs/design-notes.md).
 pub fn run(args: &NodeArgs) -> i32 {
     let outcome = match rayon::ThreadPoolBuilder::new().build() {
-        Ok(pool) => pool.install(|| start(args)),
+        Ok(pool) => pool.install(|| schemas::services::outlive_terminal_signals().and_then(|()| start(args))),
         Err(e) => Err(format!("thread pool: {e}")),
     };
     match outcome {

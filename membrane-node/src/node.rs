@@ -9,7 +9,7 @@ use schemas::wire::{layout, Command, Reply, ReplyKind, PROTOCOL_VERSION};
 
 /// Run the node to completion; returns the process exit code.
 pub fn run(args: &NodeArgs) -> i32 {
-    match start(args) {
+    match schemas::services::outlive_terminal_signals().and_then(|()| start(args)) {
         Ok(()) => 0,
         Err(e) => {
             eprintln!("membrane node: {e}");

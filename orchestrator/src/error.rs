@@ -62,6 +62,9 @@ pub enum Error {
     /// A file could not be made, written or read: the log, the run's folder, a picture.
     #[error("{0}")]
     Io(Failure),
+    /// A signal (SIGINT, SIGTERM, SIGHUP) stopped the run; the log is finished up to there.
+    #[error("{failure}")]
+    Interrupted { signal: i32, failure: Failure },
     /// Some of a benchmark's runs stopped; its table says why.
     #[error("{stopped} of the benchmark's {runs} runs stopped (their rows say why)")]
     BenchStopped { stopped: usize, runs: usize },
@@ -72,6 +75,8 @@ impl Error {
     pub fn exit_code(&self) -> u8 {
         match self {
             Error::BadInput(_) => BAD_INPUT,
+            // As shells report a process a signal ended: 130 for SIGINT, 143 for SIGTERM.
+            Error::Interrupted { signal, .. } => (128 + signal).clamp(0, 255) as u8,
             _ => FAILED,
         }
     }
@@ -113,6 +118,7 @@ macro_rules! failure_kinds {
             fn failure(&self) -> Option<&Failure> {
                 match self {
                     $(Error::$variant(f))|* => Some(f),
+                    Error::Interrupted { failure, .. } => Some(failure),
                     Error::BadInput(_) | Error::BenchStopped { .. } => None,
                 }
             }
@@ -120,6 +126,7 @@ macro_rules! failure_kinds {
             fn failure_mut(&mut self) -> Option<&mut Failure> {
                 match self {
                     $(Error::$variant(f))|* => Some(f),
+                    Error::Interrupted { failure, .. } => Some(failure),
                     Error::BadInput(_) | Error::BenchStopped { .. } => None,
                 }
             }

@@ -79,10 +79,15 @@ impl NodeLink {
         let role = self.process.role.clone();
         let proc_ = &mut self.process;
         let start = Instant::now();
-        let sample = self.end.receive(self.timeout, || proc_.check()).map_err(|e| match e {
+        let check = || match crate::stop::urgent() {
+            true => Err(format!("stopped at once by a second signal while waiting for {what}")),
+            false => proc_.check(),
+        };
+        let sample = self.end.receive(self.timeout, check).map_err(|e| match e {
             TransportError::Timeout(s) => Error::timeout(format!(
                 "the {role} node did not answer within {s:.1} s (waiting for {what})"
             )),
+            TransportError::PeerGone(m) if crate::stop::urgent() => interrupted(m),
             TransportError::PeerGone(m) => Error::node_died(m),
             // The wait is the orchestrator's own: the node did nothing wrong (yet).
             e => Error::ipc(format!("cosim's wait for the {role} node ({what}) failed: {e}")),
@@ -194,4 +199,13 @@ pub fn failed_at(who: &str, step: u64, text: &str) -> Error {
         Some(rest) => format!("{who} failed at step {rest}"),
         None => format!("{who} failed at step {step}: {text}"),
     })
+}
+
+/// The run stopped by a second signal, with `message`.
+fn interrupted(message: String) -> Error {
+    let signal = crate::stop::requested().unwrap_or(signal_hook::consts::SIGINT);
+    Error::Interrupted {
+        signal,
+        failure: crate::error::Failure { message, log: None },
+    }
 }

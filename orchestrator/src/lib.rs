@@ -40,6 +40,7 @@ mod run;
 pub mod scenes;
 mod scratch;
 mod sides;
+pub mod stop;
 mod views;
 
 pub use coupling::scheme::{Coupler, Participants, StepRecord};

@@ -81,6 +81,7 @@ fn dispatch(command: Cmd) -> Result<ExitCode, Error> {
 
 fn run(scene: &str, out: Option<std::path::PathBuf>, overrides: &[String], quiet: bool) -> Result<(), Error> {
     let s = cosim::load_scene(scene, overrides)?;
+    cosim::stop::install().map_err(|e| Error::io(format!("cannot catch signals: {e}")))?;
     let source = cosim::scenes::source_name(scene);
     let mut options = cosim::RunOptions::new(out.unwrap_or_else(|| cosim::default_out(scene)));
     options.quiet = quiet;

@@ -184,13 +184,31 @@ impl<'a> Run<'a> {
         let (steps, dt) = (self.scene.steps(), self.scene.time.dt);
         let mut progress = Progress::new(label, steps, quiet);
         let started = Instant::now();
+        let mut done = 0;
         for step in 1..=steps {
             let clock = Clock::new(self.scene, step);
             self.step(&clock, log)?;
             progress.update(step, || format!("t = {:.4} of {:.4}", clock.t1, steps as f64 * dt));
+            done = step;
+            if crate::stop::requested().is_some() {
+                break;
+            }
         }
         progress.finish();
-        self.finish(started, log)
+        let summary = self.finish(done, started, log)?;
+        match crate::stop::requested() {
+            Some(signal) => Err(Error::Interrupted {
+                signal,
+                failure: crate::error::Failure {
+                    message: format!(
+                        "stopped by {} after step {done} of {steps}: the nodes finished and the log has its summary",
+                        crate::stop::name(signal)
+                    ),
+                    log: None,
+                },
+            }),
+            None => Ok(summary),
+        }
     }
 
     fn step(&mut self, c: &Clock, log: &mut McapLog) -> Result<(), Error> {
@@ -297,8 +315,7 @@ impl<'a> Run<'a> {
     }
 
     /// Tell the participants the run is over, and sum it up in the summary and the log.
-    fn finish(mut self, started: Instant, log: &mut McapLog) -> Result<Summary, Error> {
-        let steps = self.scene.steps();
+    fn finish(mut self, steps: u64, started: Instant, log: &mut McapLog) -> Result<Summary, Error> {
         let t_end = steps as f64 * self.scene.time.dt;
         if let Some(m) = self.membrane.as_mut() {
             m.p.finish(steps, t_end)?;

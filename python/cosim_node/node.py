@@ -1,6 +1,7 @@
 """The node side of the protocol: what every cosim node does, so that a solver only solves."""
 
 import argparse
+import signal
 import copy
 import sys
 import time
@@ -90,6 +91,10 @@ def run(make_solver, argv=None):
 
 
 def _serve(make_solver, args) -> int:
+    # A terminal's Ctrl-C (SIGINT) and hang-up (SIGHUP) reach the whole process group: cosim
+    # gets them too and tells this node to finish, which it must live to hear.
+    for sig in (signal.SIGINT, signal.SIGHUP):
+        signal.signal(sig, lambda *_: None)
     scene = load_scene(args.scene)
     timeout, spin = scene["run"]["timeout"], scene["run"]["spin_us"] * 1e-6
     n = membrane_nodes(scene) if scene.get("membrane", {}).get("solver", "none") != "none" else 0

@@ -299,3 +299,14 @@ impl NodeEnd {
         msg
     }
 }
+
+/// Let a node outlive the signals a terminal sends its whole process group (Ctrl-C: SIGINT; a
+/// closed terminal: SIGHUP): the orchestrator gets them too and tells the node to finish,
+/// which it must live to hear. They only cut a wait short, which is retried.
+pub fn outlive_terminal_signals() -> Result<(), String> {
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGHUP] {
+        let heard = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        signal_hook::flag::register(signal, heard).map_err(|e| format!("cannot catch signal {signal}: {e}"))?;
+    }
+    Ok(())
+}
