@@ -562,7 +562,6 @@ fn a_stopped_and_continued_run_carries_on_with_the_same_numbers() {
 #[test]
 fn a_signal_stops_the_run_cleanly_with_a_complete_log() {
     use std::os::unix::process::CommandExt;
-    let before = cosim_temp_entries();
     let python = format!(
         "membrane.command=[\"{}\", \"{}\"]",
         python_exe().display(),
@@ -584,6 +583,7 @@ fn a_signal_stops_the_run_cleanly_with_a_complete_log() {
         std::thread::sleep(Duration::from_millis(500));
         let target = if target_group { format!("-{}", run.id()) } else { run.id().to_string() };
         assert!(std::process::Command::new("kill").args([signal, "--", &target]).status().unwrap().success());
+        let pid = run.id();
         let end = run.wait_with_output().unwrap();
         let stderr = String::from_utf8_lossy(&end.stderr);
         assert_eq!(end.status.code(), Some(code), "{signal}: {stderr}");
@@ -594,7 +594,9 @@ fn a_signal_stops_the_run_cleanly_with_a_complete_log() {
         assert!(summary.stats.is_some_and(|s| s.message_count > 0), "{signal}");
         let ran = messages(&out).iter().filter(|m| m.0 == "/run/summary").count();
         assert_eq!(ran, 1, "{signal}: /run/summary");
+        // This run's own folder (named after its pid: other tests run beside this one).
+        let own = format!("cosim-{pid}-");
+        let left: Vec<String> = cosim_temp_entries().into_iter().filter(|e| e.contains(&own)).collect();
+        assert!(left.is_empty(), "{signal}: left behind: {left:?}");
     }
-    let left: Vec<String> = cosim_temp_entries().difference(&before).cloned().collect();
-    assert!(left.is_empty(), "left behind: {left:?}");
 }
