@@ -86,6 +86,17 @@ fn bad_time_is_rejected() {
     rejects("t_end", BASE, &["time.t_end=0.001"], &["time.t_end", "time.dt"]);
 }
 
+/// Durations every process turns into a `Duration`: too long a wait is refused by key, not a
+/// panic converting it (1e308 s, 2e19 s) or a node's overflow.
+#[test]
+fn out_of_range_durations_are_rejected() {
+    for (name, set) in [("timeout-huge", "run.timeout=1e308"), ("timeout-2e19", "run.timeout=2e19"), ("timeout-day", "run.timeout=86401")] {
+        rejects(name, BASE, &[set], &["run.timeout", "at most 86400"]);
+    }
+    rejects("timeout-zero", BASE, &["run.timeout=0"], &["run.timeout"]);
+    rejects("spin", BASE, &["run.spin_us=2000000"], &["run.spin_us", "at most 1000000"]);
+}
+
 #[test]
 fn bad_formulas_are_rejected() {
     rejects(

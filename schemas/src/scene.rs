@@ -325,6 +325,11 @@ pub struct RunSection {
     pub spin_us: u64,
 }
 
+/// The longest `run.timeout`, seconds.
+pub const MAX_TIMEOUT: f64 = 86_400.0;
+/// The longest `run.spin_us`, microseconds.
+pub const MAX_SPIN_US: u64 = 1_000_000;
+
 impl Default for RunSection {
     fn default() -> Self {
         Self {
@@ -466,6 +471,20 @@ impl Scene {
             }
         }
         check.positive("run.timeout", self.run.timeout)?;
+        // Every process turns these into a Duration (and the nodes wait ten times the
+        // timeout): a day, and a second of spinning, are more than any run needs.
+        if self.run.timeout > MAX_TIMEOUT {
+            return check.fail(
+                "run.timeout",
+                format!("is in seconds and at most {MAX_TIMEOUT} (a day), got {}", self.run.timeout),
+            );
+        }
+        if self.run.spin_us > MAX_SPIN_US {
+            return check.fail(
+                "run.spin_us",
+                format!("is in microseconds and at most {MAX_SPIN_US} (a second), got {}", self.run.spin_us),
+            );
+        }
         if self.has_membrane() {
             let m = &self.membrane;
             if let (MembraneSolverKind::Outside(name), true) = (&m.solver, m.command.is_empty()) {
