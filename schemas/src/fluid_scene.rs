@@ -349,15 +349,7 @@ impl FluidSection {
         if !self.enabled() {
             return Ok(());
         }
-        if let (FluidSolverKind::Outside(name), true) = (&self.solver, self.command.is_empty()) {
-            return check.fail(
-                "fluid.solver",
-                format!(
-                    "unknown fluid solver `{name}`; built-in: {}, or name an outside one with fluid.command",
-                    FluidSolverKind::names(&FluidSolverKind::BUILT_IN)
-                ),
-            );
-        }
+        self.solver.check_runnable(&self.command, "fluid", &check)?;
         check.positive("fluid.rho", self.rho)?;
         check.non_negative("fluid.mu", self.mu)?;
         if !self.gravity.iter().all(|g| g.is_finite()) {

@@ -487,15 +487,7 @@ impl Scene {
         }
         if self.has_membrane() {
             let m = &self.membrane;
-            if let (MembraneSolverKind::Outside(name), true) = (&m.solver, m.command.is_empty()) {
-                return check.fail(
-                    "membrane.solver",
-                    format!(
-                        "unknown membrane solver `{name}`; built-in: {}, or name an outside one with membrane.command",
-                        MembraneSolverKind::names(&MembraneSolverKind::BUILT_IN)
-                    ),
-                );
-            }
+            m.solver.check_runnable(&m.command, "membrane", &check)?;
             check.positive("membrane.length", m.length)?;
             check.positive("membrane.sigma", m.sigma)?;
             check.positive("membrane.gamma", m.gamma)?;

@@ -14,6 +14,21 @@ macro_rules! solver_kind_names {
                     .unwrap_or_else(|| Self::Outside(name.into()))
             }
 
+            /// Refuse a name that is not built in unless `command` runs it; `section` is the
+            /// scene section (`membrane`, `fluid`).
+            pub fn check_runnable(&self, command: &[String], section: &str, check: &crate::scene::Check) -> Result<(), crate::scene::SceneError> {
+                match (self, command.is_empty()) {
+                    (Self::Outside(name), true) => check.fail(
+                        &format!("{section}.solver"),
+                        format!(
+                            "unknown {section} solver `{name}`; built-in: {}, or name an outside one with {section}.command",
+                            Self::names(&Self::BUILT_IN)
+                        ),
+                    ),
+                    _ => Ok(()),
+                }
+            }
+
             /// Names, comma separated.
             pub fn names(kinds: &[Self]) -> String {
                 kinds.iter().map(|k| k.name()).collect::<Vec<_>>().join(", ")
