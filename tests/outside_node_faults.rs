@@ -1,5 +1,5 @@
-//! An outside membrane node that breaks the protocol (tests/python/faulty_membrane.py, on
-//! the Python SDK) fails the run with a message naming the membrane node and what it did,
+//! An outside membrane node that breaks the protocol or hangs (tests/python/faulty_membrane.py,
+//! on the Python SDK) fails the run with a message naming the membrane node and what it did,
 //! and leaves nothing behind: no node process, no shared memory, no temporary entry. Its
 //! own test binary with one test, so that no other run adds files while it looks.
 
@@ -26,7 +26,7 @@ fn a_misbehaving_outside_node_is_named_with_its_fault_and_leaves_nothing_behind(
         ("wrong-step", "30", "the membrane node sent State (step 3) where the state of step 2 was due"),
         ("no-hello", "2", "the membrane node did not connect: timed out after 2.0 s"),
         ("raises", "30", "the membrane node failed at step 2: RuntimeError: the membrane tore at x = 0.5"),
-        ("slow", "1", "the membrane node did not answer within 1.0 s (waiting for the state of step 2)"),
+        ("hangs", "1", "showed no sign of life for 1."),
         ("old-protocol", "30", "the membrane node speaks protocol 2 but cosim speaks 3"),
     ] {
         let command = format!(
@@ -40,4 +40,12 @@ fn a_misbehaving_outside_node_is_named_with_its_fault_and_leaves_nothing_behind(
         assert!(!faulty_node_running(), "{mode}: the node outlived the run");
         assert_nothing_left(mode, &shm, &temp);
     }
+    // A node that computes for three times `run.timeout` is slow, not hung: the run goes on.
+    let command = format!(
+        "membrane.command=[\"{}\", \"{}\", \"busy\"]",
+        python_exe().display(),
+        script.display()
+    );
+    run_ok(&run_args("string", &out, &["time.t_end=0.1", &command, "run.timeout=1"]));
+    assert_nothing_left("busy", &shm, &temp);
 }

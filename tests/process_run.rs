@@ -532,11 +532,17 @@ fn a_stopped_and_continued_run_carries_on_with_the_same_numbers() {
         python_exe().display(),
         repo_root().join("examples/python/membrane_dmf.py").display()
     );
-    for who in ["orchestrator", "membrane node", "process group", "python membrane node"] {
+    // A whole process group stopped for longer than `run.timeout` (Ctrl-Z, coffee, fg) is no
+    // silent node: every process was stopped alike.
+    let long = "process group for longer than run.timeout";
+    for who in ["orchestrator", "membrane node", "process group", "python membrane node", long] {
         let out = out_file(&format!("stopped-{}", who.replace(' ', "-")));
         let mut args = glass(&out);
         if who.starts_with("python") {
             args.extend(["--set".to_string(), python.clone()]);
+        }
+        if who == long {
+            args.extend(["--set".to_string(), "run.timeout=1".to_string()]);
         }
         let run = cosim().args(args).process_group(0).stderr(Stdio::piped()).spawn().unwrap();
         let node = first_child(run.id());
@@ -548,7 +554,7 @@ fn a_stopped_and_continued_run_carries_on_with_the_same_numbers() {
             _ => format!("-{}", run.id()),
         };
         signal("-STOP", &target);
-        std::thread::sleep(Duration::from_millis(1500));
+        std::thread::sleep(Duration::from_millis(if who == long { 3000 } else { 1500 }));
         signal("-CONT", &target);
         let end = run.wait_with_output().unwrap();
         assert!(end.status.success(), "{who}: {}", String::from_utf8_lossy(&end.stderr));

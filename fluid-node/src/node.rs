@@ -136,7 +136,7 @@ fn start(args: &NodeArgs) -> Result<(), String> {
     end.send(hello, layout::FluidHello::LEN, |p| info.write_to(p))
         .map_err(|e| e.to_string())?;
     send_state(&end, &fluid, FLAG_SNAPSHOT, 0.0)?;
-    serve(&end, &mut fluid, timeout * 10, alive)
+    serve(&end, &mut fluid, alive)
 }
 
 impl Stepper for FluidNode {

@@ -39,9 +39,7 @@ fn start(args: &NodeArgs) -> Result<(), String> {
     end.send(hello, n, |p| p.copy_from_slice(&x))
         .map_err(|e| e.to_string())?;
     send_state(&end, &membrane, 0, 0.0)?;
-    // The orchestrator may legitimately be busy for long (logging, the other node): the idle
-    // limit is generous, and the orphan check ends the wait at once if it dies.
-    serve(&end, &mut membrane, timeout * 10, alive)
+    serve(&end, &mut membrane, alive)
 }
 
 impl Stepper for Membrane {

@@ -2,6 +2,7 @@
 //! and turn every way that can fail into a message that names the node.
 
 use crate::launch::NodeProcess;
+use crate::liveness::Liveness;
 use crate::Error;
 use iceoryx2::sample::Sample;
 use schemas::services::{OrchestratorEnd, Svc, TransportError};
@@ -77,17 +78,30 @@ impl NodeLink {
     /// Receive one reply; a `Reply::Error` becomes an error carrying the node's message.
     pub fn receive(&mut self, what: &str) -> Result<ReplySample, Error> {
         let role = self.process.role.clone();
+        let mut liveness = Liveness::new(self.process.pid(), self.timeout);
+        let mut silent = false;
         let proc_ = &mut self.process;
         let start = Instant::now();
-        let check = || match crate::stop::urgent() {
-            true => Err(format!("stopped at once by a second signal while waiting for {what}")),
-            false => proc_.check(),
+        let check = || {
+            if crate::stop::urgent() {
+                return Err(format!("stopped at once by a second signal while waiting for {what}"));
+            }
+            proc_.check()?;
+            liveness.check().map_err(|s| {
+                silent = true;
+                format!(
+                    "the {role} node (pid {}) showed no sign of life for {:.1} s while it owed {what}: {}",
+                    proc_.pid(),
+                    s.seconds,
+                    s.state
+                )
+            })
         };
-        let sample = self.end.receive(self.timeout, check).map_err(|e| match e {
-            TransportError::Timeout(s) => Error::timeout(format!(
-                "the {role} node did not answer within {s:.1} s (waiting for {what})"
-            )),
+        // No bound on the answer itself: a slow step is no fault, a silent node is.
+        let sample = self.end.receive(Duration::MAX, check).map_err(|e| match e {
+            TransportError::Timeout(s) => Error::timeout(format!("the {role} node did not answer in {s:.1} s ({what})")),
             TransportError::PeerGone(m) if crate::stop::urgent() => interrupted(m),
+            TransportError::PeerGone(m) if silent => Error::timeout(m),
             TransportError::PeerGone(m) => Error::node_died(m),
             // The wait is the orchestrator's own: the node did nothing wrong (yet).
             e => Error::ipc(format!("cosim's wait for the {role} node ({what}) failed: {e}")),

@@ -29,6 +29,7 @@ mod error;
 mod exchange;
 mod launch;
 mod launcher;
+mod liveness;
 mod log;
 pub mod logread;
 mod participant;

@@ -1,6 +1,7 @@
 """The node side of the protocol: what every cosim node does, so that a solver only solves."""
 
 import argparse
+import math
 import signal
 import copy
 import sys
@@ -86,7 +87,7 @@ def membrane_nodes(scene) -> int:
 def run(make_solver, argv=None):
     """Run a node: `make_solver(scene)` builds the solver (a `Solver`) from the scene dict.
     Exits 0 after Finish; on an exception sends an Error reply with its text and exits 1;
-    exits 1 when the orchestrator is gone or silent for 10 x `run.timeout`."""
+    exits 1 when the orchestrator is gone."""
     sys.exit(_serve(make_solver, parse_args(argv)))
 
 
@@ -108,9 +109,9 @@ def _serve(make_solver, args) -> int:
         link.send(Reply.make(STATE), solver.initial_state())
         step, saved = 0, None
         while True:
-            # The orchestrator may be busy for long (logging, the other node): a generous
-            # idle limit, and the liveness check ends the wait at once if it dies.
-            cmd, inputs = link.receive(10 * timeout, "the next command")
+            # The orchestrator may be busy for long (the other node's step): wait as long as
+            # it lives; it is the one that decides when a node is silent too long.
+            cmd, inputs = link.receive(math.inf, "the next command")
             where = (cmd.step, cmd.t)
             if cmd.kind == FINISH:
                 link.send(Reply.make(BYE, step, cmd.t))

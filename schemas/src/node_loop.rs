@@ -99,17 +99,17 @@ impl<S: Stepper> Repeats<S> {
 }
 
 /// Answer commands until `Finish` (Ok) or a failure (reported to the orchestrator, then Err).
-/// `idle` bounds the wait for one command; `alive` ends it early when the orchestrator is gone.
+/// The wait for a command lasts as long as the orchestrator lives (`alive` ends it when it
+/// is gone): it may be waiting for the other node's long step, and it is the one that
+/// decides when a node has been silent too long.
 pub fn serve<S: Stepper>(
     end: &NodeEnd,
     s: &mut S,
-    idle: Duration,
     mut alive: impl FnMut() -> Result<(), String>,
 ) -> Result<(), String> {
     let mut repeats = Repeats::<S>::default();
     loop {
-        let sample = end.receive(idle, &mut alive).map_err(|e| match e {
-            TransportError::Timeout(secs) => format!("no command from the orchestrator for {secs:.0} s"),
+        let sample = end.receive(Duration::MAX, &mut alive).map_err(|e| match e {
             TransportError::PeerGone(m) => m,
             e => format!("this node's wait for the orchestrator's next command failed: {e}"),
         })?;

@@ -319,7 +319,8 @@ impl OutputSection {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RunSection {
-    /// Longest wait, in seconds, for a node to start or to answer one command. Default 30.
+    /// Seconds a node may take to start, or show no sign of life (no CPU time used) while it
+    /// owes an answer. Default 30.
     pub timeout: f64,
     /// How long, in microseconds, a wait spins before it blocks on an event. Default 50.
     pub spin_us: u64,

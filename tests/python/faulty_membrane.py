@@ -5,7 +5,8 @@
     wrong-step    the State of step 2 stamped as step 3
     no-hello      opens nothing, says nothing: sleeps
     raises        advance raises an exception
-    slow          advance takes 5 s
+    hangs         advance sleeps for 60 s (a hung solver: no CPU time)
+    busy          advance computes for 3 s (slow but alive)
     old-protocol  Hello with protocol version 2
 
 Otherwise the membrane stays still at eta = 1.
@@ -38,8 +39,12 @@ class Still(Solver):
     def advance(self, step, t, dt, inputs):
         if step == 2 and MODE == "raises":
             raise RuntimeError("the membrane tore at x = 0.5")
-        if step == 2 and MODE == "slow":
-            time.sleep(5)
+        if step == 2 and MODE == "hangs":
+            time.sleep(60)
+        if step == 2 and MODE == "busy":
+            until = time.monotonic() + 3.0
+            while time.monotonic() < until:
+                pass
         state = self.initial_state()
         return state[:-1] if step == 2 and MODE == "wrong-size" else state
 
