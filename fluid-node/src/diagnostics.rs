@@ -4,7 +4,7 @@
 use std::fmt;
 
 /// Wall-clock seconds per stage of a step.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct StageTimes {
     /// Cell list and neighbour lists.
     pub neighbours: f64,
@@ -49,7 +49,7 @@ impl StageTimes {
 }
 
 /// One step's report (a step of `dt`, possibly made of several sub-steps).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct StepDiagnostics {
     /// Steps taken so far, this one included.
     pub step: u64,

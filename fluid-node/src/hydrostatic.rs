@@ -101,6 +101,20 @@ impl Stepper for HydrostaticLiquid {
         self.f_p.clone_from(&saved.2);
     }
 
+    type Durable = Self::Saved;
+
+    fn durable(&self) -> Self::Saved {
+        self.save()
+    }
+
+    fn resume(&mut self, d: Self::Saved) -> Result<(), String> {
+        if d.2.len() != self.f_p.len() {
+            return Err(format!("the saved liquid loads {} nodes, this one {}", d.2.len(), self.f_p.len()));
+        }
+        self.restore(&d);
+        Ok(())
+    }
+
     /// The loads at the membrane's boundary `[eta, eta_t]` at the end of the step.
     fn advance(&mut self, cmd: &Command, input: &[f64]) -> Result<(), String> {
         let n = self.x.len();

@@ -6,7 +6,7 @@ use crate::boundary::InterfaceSpec;
 use crate::particles::Particles;
 use crate::solver::{build_coupled, FluidSolver, FluidState};
 use crate::StepDiagnostics;
-use schemas::node_loop::{send_state, serve, NodeSetup, Stepper};
+use schemas::node_loop::{send_state, serve, Identity, NodeSetup, Stepper};
 use schemas::services::{orphan_check, NodeArgs, NodeEnd};
 use schemas::wire::{layout, Command, Reply, ReplyKind, FLAG_SNAPSHOT, PROTOCOL_VERSION};
 
@@ -28,6 +28,15 @@ pub fn run(args: &NodeArgs) -> i32 {
             2
         }
     }
+}
+
+/// What a fluid checkpoint holds: the state a step is repeated from, and where the neighbour
+/// lists the next step reuses were built (see [`FluidSolver::neighbour_anchor`]).
+#[derive(serde::Serialize, serde::Deserialize)]
+pub struct FluidCheckpoint {
+    state: FluidState,
+    last: StepDiagnostics,
+    anchor: Vec<[f64; 2]>,
 }
 
 /// The solver with what the wire needs besides it: what the node process serves, and what
@@ -106,6 +115,7 @@ fn start(args: &NodeArgs) -> Result<(), String> {
         timeout,
         spin,
         node,
+        scene_hash,
     } = NodeSetup::open(args)?;
     let mut alive = orphan_check();
     let mut fluid = match FluidNode::from_scene(&scene, &args.scene.display().to_string()) {
@@ -136,7 +146,11 @@ fn start(args: &NodeArgs) -> Result<(), String> {
     end.send(hello, layout::FluidHello::LEN, |p| info.write_to(p))
         .map_err(|e| e.to_string())?;
     send_state(&end, &fluid, FLAG_SNAPSHOT, 0.0)?;
-    serve(&end, &mut fluid, timeout * 10, alive)
+    let id = Identity {
+        role: &args.role,
+        scene_hash: &scene_hash,
+    };
+    serve(&end, &mut fluid, &id, timeout * 10, alive)
 }
 
 impl Stepper for FluidNode {
@@ -161,6 +175,35 @@ impl Stepper for FluidNode {
     fn restore(&mut self, saved: &Self::Saved) {
         self.solver.restore(&saved.0);
         self.last = saved.1;
+    }
+
+    type Durable = FluidCheckpoint;
+
+    fn durable(&self) -> FluidCheckpoint {
+        FluidCheckpoint {
+            state: self.solver.save(),
+            last: self.last,
+            anchor: self.solver.neighbour_anchor().to_vec(),
+        }
+    }
+
+    fn resume(&mut self, d: FluidCheckpoint) -> Result<(), String> {
+        let (saved, own) = (&d.state, self.solver.save());
+        let (b, ob) = (&saved.boundary, &own.boundary);
+        if saved.particles.len() != own.particles.len() || b.eta.len() != ob.eta.len() || b.valves.len() != ob.valves.len() {
+            return Err(format!(
+                "the saved fluid has {} particles, {} membrane nodes and {} valves; this one {}, {} and {}",
+                saved.particles.len(),
+                b.eta.len(),
+                b.valves.len(),
+                own.particles.len(),
+                ob.eta.len(),
+                ob.valves.len()
+            ));
+        }
+        self.solver.restore(&d.state);
+        self.last = d.last;
+        self.solver.rebuild_neighbours(&d.anchor).map_err(|e| e.to_string())
     }
 
     fn advance(&mut self, cmd: &Command, input: &[f64]) -> Result<(), String> {

@@ -3,7 +3,7 @@
 pub use schemas::particle::Kind;
 
 /// All particles. Boundary particles keep their (prescribed) velocity and move with it.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Particles {
     pub position: Vec<[f64; 2]>,
     pub velocity: Vec<[f64; 2]>,

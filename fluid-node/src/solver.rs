@@ -79,7 +79,7 @@ pub enum FluidError {
 }
 
 /// Everything a solver needs to resume: a checkpoint.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FluidState {
     pub time: f64,
     pub steps: u64,
@@ -105,6 +105,12 @@ pub trait FluidSolver: Send {
     fn particle_mass(&self) -> f64;
     fn save(&self) -> FluidState;
     fn restore(&mut self, state: &FluidState);
+    /// Where the particles stood when the neighbour lists the next step starts from were
+    /// built (they are reused while no particle has moved half the skin). A checkpoint keeps
+    /// these positions rather than the lists: rebuilt from them, the lists are the same.
+    fn neighbour_anchor(&self) -> &[[f64; 2]];
+    /// Rebuild the neighbour lists at `anchor` (a [`FluidSolver::neighbour_anchor`]).
+    fn rebuild_neighbours(&mut self, anchor: &[[f64; 2]]) -> Result<(), FluidError>;
     /// Membrane nodes this fluid is bounded by (0: none).
     fn interface_nodes(&self) -> usize;
     /// Where the membrane is at the end of the coming step: eta and eta_t at its nodes. The

@@ -13,7 +13,7 @@ use schemas::scene::{
 use schemas::wire::layout;
 
 /// A saved membrane state (see [`Membrane::checkpoint`]).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Checkpoint {
     history: History,
     last: StepReport,
@@ -174,6 +174,21 @@ impl Membrane {
             history: self.solver.history().clone(),
             last: self.last,
         }
+    }
+
+    /// Err unless `c` fits this membrane (a checkpoint read from a file).
+    pub fn check_checkpoint(&self, c: &Checkpoint) -> Result<(), String> {
+        let (h, own) = (&c.history, self.solver.history());
+        if h.eta.len() != own.eta.len() || h.eta_prev.len() != own.eta_prev.len() || h.passed.len() != own.passed.len() {
+            return Err(format!(
+                "the saved membrane has {} nodes ({} wetted flags), this one {} ({})",
+                h.eta.len(),
+                h.passed.len(),
+                own.eta.len(),
+                own.passed.len()
+            ));
+        }
+        Ok(())
     }
 
     pub fn restore(&mut self, c: &Checkpoint) {

@@ -3,7 +3,7 @@
 //! is reported to the orchestrator as a `Reply::Error` before the process exits non-zero.
 
 use crate::model::{Checkpoint, Membrane};
-use schemas::node_loop::{send_state, serve, NodeSetup, Stepper};
+use schemas::node_loop::{send_state, serve, Identity, NodeSetup, Stepper};
 use schemas::services::{orphan_check, NodeArgs, NodeEnd};
 use schemas::wire::{layout, Command, Reply, ReplyKind, PROTOCOL_VERSION};
 
@@ -24,6 +24,7 @@ fn start(args: &NodeArgs) -> Result<(), String> {
         timeout,
         spin,
         node,
+        scene_hash,
     } = NodeSetup::open(args)?;
     let n = scene.membrane_x().len();
     let end =
@@ -41,11 +42,16 @@ fn start(args: &NodeArgs) -> Result<(), String> {
     send_state(&end, &membrane, 0, 0.0)?;
     // The orchestrator may legitimately be busy for long (logging, the other node): the idle
     // limit is generous, and the orphan check ends the wait at once if it dies.
-    serve(&end, &mut membrane, timeout * 10, alive)
+    let id = Identity {
+        role: &args.role,
+        scene_hash: &scene_hash,
+    };
+    serve(&end, &mut membrane, &id, timeout * 10, alive)
 }
 
 impl Stepper for Membrane {
     type Saved = Checkpoint;
+    type Durable = Checkpoint;
 
     fn step_index(&self) -> u64 {
         Membrane::step_index(self)
@@ -86,5 +92,15 @@ impl Stepper for Membrane {
 
     fn write_state(&self, _flags: u32, seconds: f64, out: &mut [f64]) {
         Membrane::write_state(self, seconds, out)
+    }
+
+    fn durable(&self) -> Checkpoint {
+        self.checkpoint()
+    }
+
+    fn resume(&mut self, d: Checkpoint) -> Result<(), String> {
+        self.check_checkpoint(&d)?;
+        Membrane::restore(self, &d);
+        Ok(())
     }
 }

@@ -29,7 +29,7 @@ pub struct MembraneParams {
 }
 
 /// What one step reports besides the new shape.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct StepReport {
     /// Minimiser iterations (1 for the direct solvers).
     pub iterations: u32,
@@ -62,7 +62,7 @@ pub enum SolverError {
 }
 
 /// The time levels a step needs; cloning it is a checkpoint (implicit coupling repeats a step from one).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct History {
     /// Step index n of `eta`.
     pub step: u64,

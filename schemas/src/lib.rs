@@ -4,6 +4,7 @@
 //! each other.
 
 pub mod fluid_scene;
+pub mod checkpoint;
 pub mod formula;
 pub mod node_loop;
 pub mod particle;

@@ -2,9 +2,12 @@
 //! crate answers commands the same way: steps in order, repeats a step from its save when
 //! asked for a later coupling iteration, reports failures with the step, and stops on Finish.
 
+use crate::checkpoint;
 use crate::scene::Scene;
 use crate::services::{create_node, NodeArgs, NodeEnd, Svc, TransportError};
-use crate::wire::{Command, CommandKind, Reply, ReplyKind};
+use crate::wire::{Command, CommandKind, Reply, ReplyKind, FLAG_SNAPSHOT};
+use serde::de::DeserializeOwned;
+use serde::Serialize;
 use std::time::{Duration, Instant};
 
 /// What every node starts from: the scene it was given, its waits, its iceoryx2 node.
@@ -15,6 +18,8 @@ pub struct NodeSetup {
     /// How long a wait spins before blocking (`run.spin_us`).
     pub spin: Duration,
     pub node: iceoryx2::node::Node<Svc>,
+    /// [`checkpoint::scene_hash`] of the scene: a checkpoint of another scene is refused.
+    pub scene_hash: String,
 }
 
 impl NodeSetup {
@@ -27,6 +32,7 @@ impl NodeSetup {
         let spin = Duration::from_micros(scene.run.spin_us);
         let node = create_node(&args.run, &args.role).map_err(|e| e.to_string())?;
         Ok(Self {
+            scene_hash: checkpoint::scene_hash(&scene),
             scene,
             timeout,
             spin,
@@ -52,6 +58,27 @@ pub trait Stepper {
     fn state_len(&self, flags: u32) -> usize;
     /// Write the `State` payload; `seconds` is the wall time of the step just taken.
     fn write_state(&self, flags: u32, seconds: f64, out: &mut [f64]);
+    /// What a checkpoint holds: the saved state and whatever else a later step reads (kept
+    /// apart from [`Stepper::Saved`] when it is costly to copy every step).
+    type Durable: Serialize + DeserializeOwned;
+    fn durable(&self) -> Self::Durable;
+    /// Carry on from `d` as if the steps up to it had just been taken here.
+    fn resume(&mut self, d: Self::Durable) -> Result<(), String>;
+}
+
+/// The checkpoint blob of `s` in `role`, of the scene hashed `scene_hash`.
+pub fn save_blob<S: Stepper>(s: &S, role: &str, scene_hash: &str) -> Result<Vec<u8>, String> {
+    checkpoint::encode(role, scene_hash, s.step_index(), &s.durable()).map_err(|e| e.to_string())
+}
+
+/// Carry `s` on from the checkpoint blob `bytes` (`what` names it in messages); the step loaded.
+pub fn load_blob<S: Stepper>(s: &mut S, bytes: &[u8], role: &str, scene_hash: &str, what: &str) -> Result<u64, String> {
+    let (header, d) = checkpoint::decode::<S::Durable>(bytes, role, Some(scene_hash)).map_err(|e| format!("{what}: {e}"))?;
+    s.resume(d).map_err(|e| format!("{what}: {e}"))?;
+    if s.step_index() != header.step {
+        return Err(format!("{what}: says step {} but holds step {}", header.step, s.step_index()));
+    }
+    Ok(header.step)
 }
 
 /// Send a `State` reply for the current state.
@@ -98,11 +125,36 @@ impl<S: Stepper> Repeats<S> {
     }
 }
 
+/// Who a node is, for its checkpoints: its role and the hash of its scene.
+pub struct Identity<'a> {
+    pub role: &'a str,
+    pub scene_hash: &'a str,
+}
+
+/// `Save`: write the blob to the command's path and say `Saved`.
+fn save_to<S: Stepper>(end: &NodeEnd, s: &S, id: &Identity, payload: &[f64]) -> Result<(), String> {
+    let path = checkpoint::path_from_payload(payload)?;
+    let blob = save_blob(s, id.role, id.scene_hash)?;
+    checkpoint::write_file(&path, &blob).map_err(|e| format!("cannot write the checkpoint {}: {e}", path.display()))?;
+    end.send(Reply::new(ReplyKind::Saved, s.step_index(), s.time(), ""), 0, |_| {})
+        .map_err(|e| e.to_string())
+}
+
+/// `Load`: read the blob at the command's path, carry on from it, send its state.
+fn load_from<S: Stepper>(end: &NodeEnd, s: &mut S, id: &Identity, payload: &[f64]) -> Result<(), String> {
+    let path = checkpoint::path_from_payload(payload)?;
+    let what = format!("the checkpoint {}", path.display());
+    let bytes = std::fs::read(&path).map_err(|e| format!("{what}: {e}"))?;
+    load_blob(s, &bytes, id.role, id.scene_hash, &what)?;
+    send_state(end, s, FLAG_SNAPSHOT, 0.0)
+}
+
 /// Answer commands until `Finish` (Ok) or a failure (reported to the orchestrator, then Err).
 /// `idle` bounds the wait for one command; `alive` ends it early when the orchestrator is gone.
 pub fn serve<S: Stepper>(
     end: &NodeEnd,
     s: &mut S,
+    id: &Identity,
     idle: Duration,
     mut alive: impl FnMut() -> Result<(), String>,
 ) -> Result<(), String> {
@@ -126,6 +178,16 @@ pub fn serve<S: Stepper>(
                     return Err(end.report_error(cmd.step, cmd.t, e));
                 }
                 send_state(end, s, cmd.flags, start.elapsed().as_secs_f64())?;
+            }
+            Some(kind @ (CommandKind::Save | CommandKind::Load)) => {
+                let result = match kind {
+                    CommandKind::Save => save_to(end, s, id, sample.payload()),
+                    _ => load_from(end, s, id, sample.payload()),
+                };
+                drop(sample);
+                if let Err(e) = result {
+                    return Err(end.report_error(cmd.step, cmd.t, e));
+                }
             }
             Some(CommandKind::Finish) => {
                 drop(sample);

@@ -2,7 +2,7 @@
 //! in the logged point clouds.
 
 /// What a particle is. The discriminants are its code in snapshots and logs (0..=4).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[repr(u8)]
 pub enum Kind {
     /// Moves with the flow.

@@ -298,6 +298,10 @@ pub struct OutputSection {
     /// summarised at the end. Default: none.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub period: Option<f64>,
+    /// Write a checkpoint of the whole run every N-th step (`cosim resume` continues from
+    /// one). Default: none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub checkpoint_every: Option<u64>,
 }
 
 impl Default for OutputSection {
@@ -306,6 +310,7 @@ impl Default for OutputSection {
             every: 1,
             particles_every: None,
             period: None,
+            checkpoint_every: None,
         }
     }
 }
@@ -461,6 +466,9 @@ impl Scene {
         }
         if self.output.every == 0 {
             return check.fail("output.every", "must be at least 1".into());
+        }
+        if self.output.checkpoint_every == Some(0) {
+            return check.fail("output.checkpoint_every", "must be at least 1 (steps)".into());
         }
         if self.output.particles_every == Some(0) {
             return check.fail("output.particles_every", "must be at least 1".into());

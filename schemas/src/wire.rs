@@ -30,6 +30,12 @@ pub enum CommandKind {
     Advance = 1,
     /// Stop: answer `Bye` and exit.
     Finish = 2,
+    /// Write the node's whole state to the path in the payload (one UTF-8 byte per value),
+    /// answer `Saved`.
+    Save = 3,
+    /// Read the state at the path in the payload (as `Save` wrote it) and carry on from it:
+    /// answer the `State` of the loaded step, with a particle snapshot.
+    Load = 4,
 }
 
 impl CommandKind {
@@ -37,6 +43,8 @@ impl CommandKind {
         match v {
             1 => Some(Self::Advance),
             2 => Some(Self::Finish),
+            3 => Some(Self::Save),
+            4 => Some(Self::Load),
             _ => None,
         }
     }
@@ -99,6 +107,8 @@ pub enum ReplyKind {
     Bye = 3,
     /// Failed: header text says why. The node exits non-zero after sending it.
     Error = 4,
+    /// The state of step `step` was written to the path of the `Save` command.
+    Saved = 5,
 }
 
 impl ReplyKind {
@@ -108,6 +118,7 @@ impl ReplyKind {
             2 => Some(Self::State),
             3 => Some(Self::Bye),
             4 => Some(Self::Error),
+            5 => Some(Self::Saved),
             _ => None,
         }
     }

@@ -44,7 +44,7 @@ pub struct MovingBoundary {
 }
 
 /// What a checkpoint keeps of the boundary.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct BoundaryState {
     pub loads: [Vec<f64>; 2],
     pub eta: Vec<f64>,

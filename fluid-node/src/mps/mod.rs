@@ -316,6 +316,28 @@ impl<S: Scheme> FluidSolver for Mps<S> {
         self.boundary.restore(&state.boundary);
     }
 
+    fn neighbour_anchor(&self) -> &[[f64; 2]] {
+        &self.nb_buf.anchor
+    }
+
+    fn rebuild_neighbours(&mut self, anchor: &[[f64; 2]]) -> Result<(), FluidError> {
+        if anchor.is_empty() {
+            self.nb_buf = Neighbours::default();
+            return Ok(());
+        }
+        if anchor.len() != self.particles.len() {
+            return Err(FluidError::Invalid(format!(
+                "the saved neighbour lists are of {} particles, the fluid has {}",
+                anchor.len(),
+                self.particles.len()
+            )));
+        }
+        let mut nb = std::mem::take(&mut self.nb_buf);
+        let built = self.neighbours(anchor, &mut nb);
+        self.nb_buf = nb;
+        built
+    }
+
     fn valve_angles(&self) -> Vec<f64> {
         self.boundary.valve_angles()
     }
