@@ -31,6 +31,24 @@ pub enum Cmd {
         #[arg(long, short)]
         quiet: bool,
     },
+    /// Continue a run from a checkpoint (`output.checkpoint_every`) in new processes: the
+    /// steps after it, to the scene's end, bit for bit as the run that wrote it.
+    Resume {
+        /// A `<log>.step-<N>.ckpt` file written beside a run's log.
+        checkpoint: PathBuf,
+        /// MCAP output file. Default: CHECKPOINT with the extension .mcap.
+        #[arg(long, short)]
+        out: Option<PathBuf>,
+        /// Change time.t_end, output.* or run.* (the physics is the checkpoint's).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        overrides: Vec<String>,
+        /// No progress bar and no summary.
+        #[arg(long, short)]
+        quiet: bool,
+        /// Run the built-in solvers in this process instead of node processes.
+        #[arg(long)]
+        in_process: bool,
+    },
     /// Check a scene without running it.
     Validate {
         scene: String,

@@ -6,6 +6,7 @@ use crate::Error;
 use iceoryx2::sample::Sample;
 use schemas::services::{OrchestratorEnd, Svc, TransportError};
 use schemas::wire::{Command, CommandKind, Reply, ReplyKind, PROTOCOL_VERSION};
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 /// A node's answer, still in shared memory.
@@ -23,11 +24,14 @@ pub struct NodeLink {
     pub waits: Vec<f64>,
     /// The payload of the last state received.
     state: Vec<f64>,
+    /// Where the node writes its checkpoint blob and reads one back (in the run's folder).
+    scratch: PathBuf,
 }
 
 impl NodeLink {
-    /// Wait for a freshly started node to open its ports and say Hello.
-    pub fn connect(process: NodeProcess, end: OrchestratorEnd, timeout: Duration) -> Result<Self, Error> {
+    /// Wait for a freshly started node to open its ports and say Hello; `scratch` is the file
+    /// its checkpoints pass through.
+    pub fn connect(process: NodeProcess, end: OrchestratorEnd, timeout: Duration, scratch: PathBuf) -> Result<Self, Error> {
         let mut link = Self {
             process,
             end,
@@ -36,6 +40,7 @@ impl NodeLink {
             x: Vec::new(),
             waits: Vec::new(),
             state: Vec::new(),
+            scratch,
         };
         let role = link.process.role.clone();
         let proc_ = &mut link.process;
@@ -182,6 +187,33 @@ impl crate::Participant for NodeLink {
 
     fn finish(&mut self, step: u64, t: f64) -> Result<(), Error> {
         NodeLink::finish(self, step, t)
+    }
+
+    fn save(&mut self, step: u64, t: f64) -> Result<Vec<u8>, Error> {
+        let path = schemas::checkpoint::path_to_payload(&self.scratch);
+        self.send(Command::new(CommandKind::Save, step, t, 0.0), path.len(), |p| p.copy_from_slice(&path))?;
+        let reply = self.receive("its checkpoint")?;
+        let h = *reply.user_header();
+        drop(reply);
+        if ReplyKind::from_u32(h.kind) != Some(ReplyKind::Saved) || h.step != step {
+            return Err(Error::protocol(format!(
+                "the {} node sent {} where Saved (step {step}) was due",
+                self.role(),
+                describe(&h)
+            )));
+        }
+        let read = std::fs::read(&self.scratch);
+        let _ = std::fs::remove_file(&self.scratch);
+        read.map_err(|e| Error::io(format!("the {} node's checkpoint {}: {e}", self.role(), self.scratch.display())))
+    }
+
+    fn load(&mut self, blob: &[u8], step: u64, t: f64) -> Result<(), Error> {
+        std::fs::write(&self.scratch, blob).map_err(|e| Error::io(format!("{}: {e}", self.scratch.display())))?;
+        let path = schemas::checkpoint::path_to_payload(&self.scratch);
+        let sent = self.send(Command::new(CommandKind::Load, step, t, 0.0), path.len(), |p| p.copy_from_slice(&path));
+        let loaded = sent.and_then(|()| self.keep_state(step));
+        let _ = std::fs::remove_file(&self.scratch);
+        loaded
     }
 }
 

@@ -124,7 +124,7 @@ impl ProcessSet {
             .map_err(|e| Error::ipc(e.to_string()))?;
         let program = self.program.as_deref();
         let process = NodeProcess::spawn(role, command(scene, role), program, &self.run, &scene_file(&self.dir))?;
-        NodeLink::connect(process, end, self.timeout)
+        NodeLink::connect(process, end, self.timeout, self.dir.join(&format!("{role}.ckpt")))
     }
 }
 

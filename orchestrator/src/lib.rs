@@ -50,7 +50,7 @@ pub use launcher::Backend;
 pub use participant::{InProcess, Participant};
 pub use replay::{replay, Replay, ReplayOptions, Role};
 pub use report::{CouplingSummary, FluidSummary, MembraneSummary, Summary};
-pub use run::{default_out, run, RunOptions};
+pub use run::{checkpoint_path, default_out, default_resume_out, resume, run, RunOptions};
 pub use schemas::scene::Scene;
 
 /// Read a scene (a TOML file if one exists at `arg`, else a built-in name: [`scenes::BUILT_IN`]),

@@ -26,6 +26,25 @@ fn dispatch(command: Cmd) -> Result<ExitCode, Error> {
             overrides,
             quiet,
         } => run(&scene, out, &overrides, quiet)?,
+        Cmd::Resume {
+            checkpoint,
+            out,
+            overrides,
+            quiet,
+            in_process,
+        } => {
+            let mut options = cosim::RunOptions::new(out.unwrap_or_else(|| cosim::default_resume_out(&checkpoint)));
+            options.quiet = quiet;
+            options.label = Some(checkpoint.display().to_string());
+            if in_process {
+                options = options.in_process();
+            }
+            cosim::stop::install().map_err(|e| Error::io(format!("cannot catch signals: {e}")))?;
+            let summary = cosim::resume(&checkpoint, &overrides, &options)?;
+            if !quiet {
+                println!("{}: {}", checkpoint.display(), summary.paragraph(&options.out));
+            }
+        }
         Cmd::Validate { scene, overrides } => {
             let s = cosim::load_scene(&scene, &overrides)?;
             println!("{}: ok ({})", cosim::scenes::source_name(&scene), cosim::describe(&s));

@@ -9,7 +9,7 @@ use crate::Error;
 use fluid_node::hydrostatic::HydrostaticLiquid;
 use fluid_node::node::FluidNode;
 use membrane_node::model::Membrane;
-use schemas::node_loop::{Repeats, Stepper};
+use schemas::node_loop::{self, Repeats, Stepper};
 use schemas::scene::Scene;
 use schemas::wire::{layout, Command};
 use std::time::Instant;
@@ -35,6 +35,12 @@ pub trait Participant {
     fn last_wait(&self) -> Option<f64>;
     /// The run is over after step `step` at time `t`.
     fn finish(&mut self, step: u64, t: f64) -> Result<(), Error>;
+    /// The solver's whole state after step `step` (at `t`), as the checkpoint blob its node
+    /// writes (`schemas::checkpoint`).
+    fn save(&mut self, step: u64, t: f64) -> Result<Vec<u8>, Error>;
+    /// Carry on from `blob` (a [`Participant::save`] after step `step`, at `t`): the last
+    /// state is then that step's, with a particle snapshot.
+    fn load(&mut self, blob: &[u8], step: u64, t: f64) -> Result<(), Error>;
 }
 
 /// A built-in solver stepped in this process: no process, no shared memory. It repeats steps
@@ -46,11 +52,13 @@ pub struct InProcess<S: Stepper> {
     stepper: S,
     repeats: Repeats<S>,
     state: Vec<f64>,
+    /// `schemas::checkpoint::scene_hash` of its scene, for its checkpoints.
+    scene_hash: String,
 }
 
 impl<S: Stepper> InProcess<S> {
-    /// `stepper` in `role`, announcing `solver` and `hello` as its node would.
-    pub fn new(role: &'static str, solver: &str, hello: Vec<f64>, stepper: S) -> Self {
+    /// `stepper` of `scene` in `role`, announcing `solver` and `hello` as its node would.
+    pub fn new(scene: &Scene, role: &'static str, solver: &str, hello: Vec<f64>, stepper: S) -> Self {
         Self {
             role,
             solver: solver.to_string(),
@@ -58,6 +66,7 @@ impl<S: Stepper> InProcess<S> {
             stepper,
             repeats: Repeats::default(),
             state: Vec::new(),
+            scene_hash: schemas::checkpoint::scene_hash(scene),
         }
     }
 
@@ -76,7 +85,7 @@ impl InProcess<Membrane> {
     pub fn membrane(scene: &Scene) -> Result<Self, Error> {
         let m = Membrane::from_scene(scene).map_err(|e| failed_at("the membrane solver", 0, &e))?;
         let hello = m.x().to_vec();
-        Ok(Self::new("membrane", m.solver_name(), hello, m))
+        Ok(Self::new(scene, "membrane", m.solver_name(), hello, m))
     }
 }
 
@@ -87,7 +96,7 @@ impl InProcess<FluidNode> {
         let (name, info) = f.hello();
         let mut hello = vec![0.0; layout::FluidHello::LEN];
         info.write_to(&mut hello);
-        Ok(Self::new("fluid", name, hello, f))
+        Ok(Self::new(scene, "fluid", name, hello, f))
     }
 }
 
@@ -97,7 +106,7 @@ impl InProcess<HydrostaticLiquid> {
         let h = HydrostaticLiquid::from_scene(scene).map_err(|e| failed_at("the fluid solver", 0, &e))?;
         let mut hello = vec![0.0; layout::FluidHello::LEN];
         h.hello().write_to(&mut hello);
-        Ok(Self::new("fluid", HydrostaticLiquid::NAME, hello, h))
+        Ok(Self::new(scene, "fluid", HydrostaticLiquid::NAME, hello, h))
     }
 }
 
@@ -141,6 +150,18 @@ impl<S: Stepper> Participant for InProcess<S> {
     }
 
     fn finish(&mut self, _step: u64, _t: f64) -> Result<(), Error> {
+        Ok(())
+    }
+
+    fn save(&mut self, step: u64, _t: f64) -> Result<Vec<u8>, Error> {
+        node_loop::save_blob(&self.stepper, self.role, &self.scene_hash).map_err(|e| self.failed(step, &e))
+    }
+
+    fn load(&mut self, blob: &[u8], step: u64, _t: f64) -> Result<(), Error> {
+        let what = format!("the {} checkpoint", self.role);
+        node_loop::load_blob(&mut self.stepper, blob, self.role, &self.scene_hash, &what)
+            .map_err(|e| self.failed(step, &e))?;
+        self.write_state(schemas::wire::FLAG_SNAPSHOT, 0.0);
         Ok(())
     }
 }

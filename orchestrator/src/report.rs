@@ -2,7 +2,7 @@
 
 use schemas::wire::layout::{FluidStateView, MembraneStateView};
 
-#[derive(Debug, Default)]
+#[derive(Debug, Default, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Stats {
     pub volume0: f64,
     pub energy_start: f64,

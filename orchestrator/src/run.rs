@@ -20,6 +20,9 @@ use schemas::wire::{Command, CommandKind, FLAG_SNAPSHOT};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+mod resume;
+pub use resume::{checkpoint_path, default_resume_out, resume};
+
 /// How to run a scene: where its log goes, what is shown, where the solvers run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunOptions {
@@ -67,14 +70,21 @@ pub fn run(scene: &Scene, options: &RunOptions) -> Result<Summary, Error> {
     let launcher = Launcher::new(scene, options.backend, options.node_program.as_deref())?;
     let mut log = McapLog::create(&options.out, &scene.to_toml(), &scene.title)?;
     let label = options.label.as_deref().unwrap_or(&scene.title);
-    let result = Run::start(scene, &launcher, &mut log).and_then(|r| r.drive(label, options.quiet, &mut log));
-    // The log is closed on every path, so whatever was written stays readable.
+    let result = Run::launch(scene, &launcher)
+        .and_then(|mut r| r.take_start(&mut log).map(|()| r))
+        .and_then(|r| r.drive(1, label, options, &mut log));
+    close(log, &launcher, result, &options.out)
+}
+
+/// Close the log on every path, so whatever was written stays readable; after a failure,
+/// reclaim what dead nodes left.
+pub(crate) fn close(log: McapLog, launcher: &Launcher, result: Result<Summary, Error>, out: &Path) -> Result<Summary, Error> {
     let closed = log.finish();
     if result.is_err() {
         launcher.reclaim();
     }
-    let summary = result.map_err(|e| e.with_log(&options.out))?;
-    closed.map_err(|e| e.with_log(&options.out))?;
+    let summary = result.map_err(|e| e.with_log(out))?;
+    closed.map_err(|e| e.with_log(out))?;
     Ok(summary)
 }
 
@@ -119,7 +129,7 @@ impl Clock {
 }
 
 /// A run under way.
-struct Run<'a> {
+pub(crate) struct Run<'a> {
     scene: &'a Scene,
     membrane: Option<MembraneSide>,
     fluid: Option<FluidSide>,
@@ -133,8 +143,8 @@ struct Run<'a> {
 }
 
 impl<'a> Run<'a> {
-    /// Start the participants, take their start states and log them (step 0).
-    fn start(scene: &'a Scene, launcher: &Launcher, log: &mut McapLog) -> Result<Self, Error> {
+    /// Start the participants (each says hello).
+    pub(crate) fn launch(scene: &'a Scene, launcher: &Launcher) -> Result<Self, Error> {
         let membrane = match scene.has_membrane() {
             true => Some(MembraneSide::start(scene, launcher.membrane(scene)?)?),
             false => None,
@@ -148,7 +158,7 @@ impl<'a> Run<'a> {
             CouplingScheme::Explicit => "explicit".to_string(),
             CouplingScheme::Implicit => format!("implicit/{:?}", scene.coupling.acceleration).to_lowercase(),
         };
-        let mut run = Run {
+        Ok(Run {
             scene,
             membrane,
             fluid,
@@ -157,12 +167,11 @@ impl<'a> Run<'a> {
             stats: Stats::default(),
             no_loads: vec![0.0; 2 * n],
             scheme,
-        };
-        run.take_start(log)?;
-        Ok(run)
+        })
     }
 
-    fn take_start(&mut self, log: &mut McapLog) -> Result<(), Error> {
+    /// Take the participants' start states and log them (step 0).
+    pub(crate) fn take_start(&mut self, log: &mut McapLog) -> Result<(), Error> {
         let dt = self.scene.time.dt;
         if let Some(m) = self.membrane.as_mut() {
             m.p.start()?;
@@ -179,15 +188,18 @@ impl<'a> Run<'a> {
         Ok(())
     }
 
-    /// Every step, then the participants' finish and the summary.
-    fn drive(mut self, label: &str, quiet: bool, log: &mut McapLog) -> Result<Summary, Error> {
+    /// Every step from `first`, then the participants' finish and the summary.
+    pub(crate) fn drive(mut self, first: u64, label: &str, options: &RunOptions, log: &mut McapLog) -> Result<Summary, Error> {
         let (steps, dt) = (self.scene.steps(), self.scene.time.dt);
-        let mut progress = Progress::new(label, steps, quiet);
+        let mut progress = Progress::new(label, steps, options.quiet);
         let started = Instant::now();
-        let mut done = 0;
-        for step in 1..=steps {
+        let mut done = first - 1;
+        for step in first..=steps {
             let clock = Clock::new(self.scene, step);
             self.step(&clock, log)?;
+            if self.scene.output.checkpoint_every.is_some_and(|n| step.is_multiple_of(n)) {
+                self.write_checkpoint(step, &options.out)?;
+            }
             progress.update(step, || format!("t = {:.4} of {:.4}", clock.t1, steps as f64 * dt));
             done = step;
             if crate::stop::requested().is_some() {

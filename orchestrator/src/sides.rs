@@ -94,6 +94,13 @@ impl MembraneSide {
         self.droplet.as_ref().and_then(|d| d.last.clone())
     }
 
+    /// Carry on from a checkpoint's last droplet shape.
+    pub fn resume(&mut self, last: Option<DropletState>) {
+        if let Some(d) = self.droplet.as_mut() {
+            d.last = last;
+        }
+    }
+
     /// The boundary the last state gives the fluid, [eta, eta_t].
     pub fn boundary(&self) -> &[f64] {
         &self.p.state()[..2 * self.n]
@@ -141,8 +148,15 @@ pub struct FluidSide {
     flux: FluxPeriods,
 }
 
+/// What a fluid side carries between steps.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct FluidSideState {
+    marked: Vec<u32>,
+    flux: FluxPeriods,
+}
+
 /// The flux and the mean x-velocity summed per forcing period.
-#[derive(Debug, Default)]
+#[derive(Debug, Default, Clone, serde::Serialize, serde::Deserialize)]
 struct FluxPeriods {
     period: Option<f64>,
     /// Per completed period: (area through the section, time-mean of the mean x-velocity).
@@ -205,6 +219,21 @@ impl FluidSide {
 
     pub fn view(&self) -> Result<layout::FluidStateView<'_>, Error> {
         fluid_view(self.p.state(), self.n, self.valves, self.particles)
+    }
+
+    /// What the side carries between steps, for a checkpoint: the marked ids and the flux sums.
+    pub fn saved(&self) -> FluidSideState {
+        FluidSideState {
+            marked: self.marked.clone(),
+            flux: self.flux.clone(),
+        }
+    }
+
+    /// Carry on from `s` (a [`FluidSide::saved`]); the forcing period is this run's.
+    pub fn resume(&mut self, s: FluidSideState) {
+        let period = self.flux.period;
+        self.marked = s.marked;
+        self.flux = FluxPeriods { period, ..s.flux };
     }
 
     /// Per completed forcing period: (flux through the section, mean x-velocity).

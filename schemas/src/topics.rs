@@ -178,7 +178,7 @@ pub struct FluxPeriod {
 }
 
 /// A drop's shape as measured from the membrane (see `membrane_node::droplet`).
-#[derive(Debug, Clone, PartialEq, foxglove::Encode)]
+#[derive(Debug, Clone, PartialEq, foxglove::Encode, serde::Serialize, serde::Deserialize)]
 pub struct DropletState {
     pub t: f64,
     pub step: u64,

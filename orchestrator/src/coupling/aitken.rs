@@ -5,6 +5,7 @@
 
 use super::Acceleration;
 
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Aitken {
     initial: f64,
     omega: f64,
@@ -50,6 +51,17 @@ impl Acceleration for Aitken {
 
     fn relaxation(&self) -> f64 {
         self.omega
+    }
+
+    fn memory(&self) -> super::Memory {
+        super::Memory::Aitken(self.clone())
+    }
+
+    fn recall(&mut self, memory: super::Memory) -> Result<(), String> {
+        match memory {
+            super::Memory::Aitken(a) => Ok(*self = a),
+            m => Err(m.mismatch("aitken")),
+        }
     }
 }
 

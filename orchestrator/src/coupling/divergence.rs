@@ -7,6 +7,7 @@
 //! coupled energy grows more than 2-fold, for `steps` steps, or for two steps of which the last
 //! grew 10-fold. The first two steps are not judged: the loads start from zero.
 
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Divergence {
     steps: u32,
     last_energy: Option<f64>,

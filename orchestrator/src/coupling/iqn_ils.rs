@@ -9,6 +9,7 @@ use super::Acceleration;
 use nalgebra::{DMatrix, DVector};
 use std::collections::VecDeque;
 
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct IqnIls {
     /// Relaxation of the first iteration when there are no columns yet.
     initial: f64,
@@ -83,6 +84,17 @@ impl Acceleration for IqnIls {
         self.current.clear();
         self.past.clear();
         self.last = None;
+    }
+
+    fn memory(&self) -> super::Memory {
+        super::Memory::IqnIls(self.clone())
+    }
+
+    fn recall(&mut self, memory: super::Memory) -> Result<(), String> {
+        match memory {
+            super::Memory::IqnIls(a) => Ok(*self = a),
+            m => Err(m.mismatch("iqnils")),
+        }
     }
 }
 

@@ -25,6 +25,35 @@ pub trait Acceleration: Send {
     fn restart(&mut self) {
         self.end_step();
     }
+    /// What it has learnt, for a checkpoint.
+    fn memory(&self) -> Memory;
+    /// Take back what [`Acceleration::memory`] gave; Err if it is another acceleration's.
+    fn recall(&mut self, memory: Memory) -> Result<(), String>;
+}
+
+/// What an acceleration carries from one step (or iteration) to the next: all a resumed run
+/// needs to update the loads as the run that saved it would have.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum Memory {
+    /// Constant relaxation learns nothing.
+    None,
+    Aitken(aitken::Aitken),
+    IqnIls(iqn_ils::IqnIls),
+}
+
+impl Memory {
+    fn name(&self) -> &'static str {
+        match self {
+            Memory::None => "constant",
+            Memory::Aitken(_) => "aitken",
+            Memory::IqnIls(_) => "iqnils",
+        }
+    }
+
+    /// The error for a memory that is not `own`'s kind.
+    pub(crate) fn mismatch(&self, own: &str) -> String {
+        format!("the checkpoint's coupling acceleration is {}, the scene's {own}", self.name())
+    }
 }
 
 /// ||a - b||_2 / max(||b||_2, floor): the relative change the convergence test uses.

@@ -18,6 +18,17 @@ impl Acceleration for Constant {
     fn relaxation(&self) -> f64 {
         self.omega
     }
+
+    fn memory(&self) -> super::Memory {
+        super::Memory::None
+    }
+
+    fn recall(&mut self, memory: super::Memory) -> Result<(), String> {
+        match memory {
+            super::Memory::None => Ok(()),
+            m => Err(m.mismatch("constant")),
+        }
+    }
 }
 
 #[cfg(test)]

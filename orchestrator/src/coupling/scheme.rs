@@ -28,6 +28,15 @@ pub struct StepRecord {
     pub converged: bool,
 }
 
+/// What a coupler carries from one step to the next: the loads the membrane gets next, those
+/// it got last (logged), and what the acceleration has learnt.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CouplerState {
+    loads: Vec<f64>,
+    used: Vec<f64>,
+    memory: super::Memory,
+}
+
 pub struct Coupler {
     scheme: CouplingScheme,
     tolerance: f64,
@@ -73,6 +82,29 @@ impl Coupler {
     /// The loads the membrane was given in the last step, `[f_p, f_v]`.
     pub fn used_loads(&self) -> &[f64] {
         &self.used
+    }
+
+    /// What carries over to the next step, for a checkpoint.
+    pub fn saved(&self) -> CouplerState {
+        CouplerState {
+            loads: self.loads.clone(),
+            used: self.used.clone(),
+            memory: self.acceleration.memory(),
+        }
+    }
+
+    /// Carry on from `s` (a [`Coupler::saved`] of the same scene).
+    pub fn resume(&mut self, s: CouplerState) -> Result<(), String> {
+        if s.loads.len() != self.loads.len() || s.used.len() != self.used.len() {
+            return Err(format!(
+                "the checkpoint's coupling carries {} loads, the scene's {}",
+                s.loads.len(),
+                self.loads.len()
+            ));
+        }
+        self.acceleration.recall(s.memory)?;
+        (self.loads, self.used) = (s.loads, s.used);
+        Ok(())
     }
 
     pub fn step(&mut self, p: &mut impl Participants) -> Result<StepRecord, Error> {
