@@ -19,6 +19,21 @@ const STATE: [&str; 7] = [
     topics::FLUID_MARKED,
 ];
 
+/// The accumulated part of /run/summary (no wall times).
+#[derive(Clone, PartialEq, prost::Message)]
+struct Accumulated {
+    #[prost(uint64, tag = "1")]
+    steps: u64,
+    #[prost(double, tag = "2")]
+    t_end: f64,
+    #[prost(double, tag = "4")]
+    max_volume_error: f64,
+    #[prost(double, tag = "5")]
+    energy_start: f64,
+    #[prost(double, tag = "6")]
+    energy_end: f64,
+}
+
 /// (topic, log time, payload) of the state messages of `log` logged after `after` (ns).
 fn states_after(log: &Path, after: u64) -> Vec<(String, u64, Vec<u8>)> {
     messages(log)
@@ -60,6 +75,8 @@ fn resumes_bit_for_bit(name: &str, scene: &str, sets: &[&str], every: u64, t_end
         log.iter().filter(|(topic, t, _)| *t == loaded && topic == topics::MEMBRANE_STATE).cloned().collect()
     };
     assert_eq!(at(&messages(&full)), at(&resumed_msgs), "{name}: the loaded step's membrane state");
+    let summary = |log: &Path| common::decode::<Accumulated>(log, topics::SUMMARY);
+    assert_eq!(summary(&full), summary(&resumed), "{name}: /run/summary");
 }
 
 #[test]
