@@ -115,6 +115,26 @@ fn droplet_slope_mps_resumes_bit_for_bit() {
     resumes_bit_for_bit("droplet-slope-mps", "droplet-slope-mps", &[], 20, "0.2", &[]);
 }
 
+/// `membrane.command` running `script` (from the repository root) with the tests' Python.
+fn python_node(script: &str) -> String {
+    let script = common::repo_root().join(script);
+    format!("membrane.command=[\"{}\", \"{}\"]", common::python_exe().display(), script.display())
+}
+
+#[test]
+fn a_python_membrane_resumes_bit_for_bit() {
+    let node = python_node("examples/python/membrane_dmf.py");
+    resumes_bit_for_bit("python-string", "string", &[&node], 30, "0.06", &[]);
+}
+
+#[test]
+fn a_python_solver_without_checkpoints_stops_a_checkpointing_run_with_why() {
+    let node = python_node("examples/python/membrane_leapfrog.py");
+    let log = out_file("python-no-save");
+    let e = common::run_fails(&run_args("string", &log, &["time.t_end=0.02", "output.checkpoint_every=5", &node]));
+    assert!(e.contains("membrane node failed at step 5") && e.contains("does not implement save_checkpoint(path)"), "{e}");
+}
+
 /// A checkpoint of a short `string` run (after step 10 of 20), and its log.
 fn string_checkpoint(name: &str) -> (PathBuf, PathBuf) {
     let log = out_file(name);

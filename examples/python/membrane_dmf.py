@@ -153,6 +153,16 @@ class DmfExact(Solver):
     def restore(self, saved):
         self.eta, self.prev, self.last = saved
 
+    def save_checkpoint(self, path):
+        with open(path, "wb") as f:
+            np.savez(f, eta=self.eta, prev=self.prev, last=np.array(self.last))
+
+    def load_checkpoint(self, path):
+        with open(path, "rb") as f, np.load(f) as saved:
+            self.eta, self.prev = saved["eta"].copy(), saved["prev"].copy()
+            self.last = tuple(float(v) for v in saved["last"])
+        return self.state()
+
 
 if __name__ == "__main__":
     run(DmfExact)

@@ -11,7 +11,8 @@ import numpy as np
 
 from .link import Link, PeerGone, Timeout
 from .wire import (
-    ADVANCE, BYE, ERROR, FINISH, FLUID_SCALARS, HELLO, PROTOCOL_VERSION, STATE, Reply, fluid_out_len,
+    ADVANCE, BYE, ERROR, FINISH, FLUID_SCALARS, HELLO, LOAD, PROTOCOL_VERSION, SAVE, SAVED, STATE, Reply,
+    fluid_out_len, path_from_payload,
     membrane_out_len,
 )
 
@@ -54,6 +55,20 @@ class Solver:
     def restore(self, saved):
         vars(self).update(copy.deepcopy(saved))
 
+    def save_checkpoint(self, path):
+        """Write the solver's whole state to the file `path`, in a format of its own, for a
+        checkpoint of the run (`output.checkpoint_every`); `load_checkpoint` reads it back."""
+        raise ProtocolError(
+            f"the solver `{self.name}` cannot save checkpoints: it does not implement save_checkpoint(path)"
+        )
+
+    def load_checkpoint(self, path):
+        """Carry on from the state `save_checkpoint` wrote to `path` (`cosim resume`);
+        return the State payload of that state."""
+        raise ProtocolError(
+            f"the solver `{self.name}` cannot load checkpoints: it does not implement load_checkpoint(path)"
+        )
+
 
 class ProtocolError(Exception):
     """A command this node cannot answer (out of order, unknown)."""
@@ -90,6 +105,18 @@ def run(make_solver, argv=None):
     sys.exit(_serve(make_solver, parse_args(argv)))
 
 
+def _checkpoint(link, solver, cmd, inputs, step) -> int:
+    """Answer Save (Saved) or Load (the loaded State); the step the node is then at."""
+    path = path_from_payload(inputs)
+    if cmd.kind == SAVE:
+        solver.save_checkpoint(path)
+        link.send(Reply.make(SAVED, step, cmd.t))
+        return step
+    out = np.array(solver.load_checkpoint(path), dtype=np.float64)
+    link.send(Reply.make(STATE, cmd.step, cmd.t), out)
+    return cmd.step
+
+
 def _serve(make_solver, args) -> int:
     # A terminal's Ctrl-C (SIGINT) and hang-up (SIGHUP) reach the whole process group: cosim
     # gets them too and tells this node to finish, which it must live to hear.
@@ -115,6 +142,9 @@ def _serve(make_solver, args) -> int:
             if cmd.kind == FINISH:
                 link.send(Reply.make(BYE, step, cmd.t))
                 return 0
+            if cmd.kind in (SAVE, LOAD):
+                step, saved = _checkpoint(link, solver, cmd, inputs, step), None
+                continue
             if cmd.kind != ADVANCE:
                 raise ProtocolError(f"unknown command kind {cmd.kind}")
             # Iteration 0 starts a step from the current state and saves it; a later

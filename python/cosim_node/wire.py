@@ -11,9 +11,9 @@ PROTOCOL_VERSION = 3
 TEXT_CAPACITY = 256
 
 # Command.kind
-ADVANCE, FINISH = 1, 2
+ADVANCE, FINISH, SAVE, LOAD = 1, 2, 3, 4
 # Reply.kind
-HELLO, STATE, BYE, ERROR = 1, 2, 3, 4
+HELLO, STATE, BYE, ERROR, SAVED = 1, 2, 3, 4, 5
 # Command.flags: append the particle snapshot to the fluid's State reply.
 FLAG_SNAPSHOT = 1
 
@@ -75,6 +75,11 @@ FLUID_SCALARS = (
 )
 # Arrays of a fluid snapshot, K values each, in this order.
 PARTICLE_FIELDS = ("x", "y", "vx", "vy", "p", "kind", "id")
+
+
+def path_from_payload(payload) -> str:
+    """The path a Save or Load command carries: one UTF-8 byte per value."""
+    return bytes(int(v) for v in payload).decode()
 
 
 def membrane_in_len(n: int) -> int:
