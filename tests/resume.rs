@@ -55,26 +55,51 @@ fn resumes_bit_for_bit(name: &str, scene: &str, sets: &[&str], every: u64, t_end
     assert!(ckpt.exists(), "{name}: no checkpoint {}", ckpt.display());
     assert!(!cosim::checkpoint_path(&full, every + 1).exists());
     let resumed = out_file(&format!("{name}-resumed"));
-    let mut args = vec!["resume", ckpt.to_str().unwrap(), "--quiet", "--out", resumed.to_str().unwrap()];
+    let mut args = vec![
+        "resume",
+        ckpt.to_str().unwrap(),
+        "--quiet",
+        "--out",
+        resumed.to_str().unwrap(),
+    ];
     args.extend_from_slice(resume_flags);
     run_ok(&args);
     let resumed_msgs = messages(&resumed);
     let loaded = resumed_msgs
         .iter()
-        .find(|(topic, _, _)| topic == topics::MEMBRANE_STATE || topic == topics::FLUID_RETURNED || topic == topics::FLUID_PARTICLES)
+        .find(|(topic, _, _)| {
+            topic == topics::MEMBRANE_STATE || topic == topics::FLUID_RETURNED || topic == topics::FLUID_PARTICLES
+        })
         .map(|(_, t, _)| *t)
         .expect("the resumed log has the loaded state");
     let (a, b) = (states_after(&full, loaded), states_after(&resumed, loaded));
-    assert!(a.iter().any(|(t, _, _)| t == topics::MEMBRANE_STATE || t == topics::FLUID_PARTICLES), "{name}: no state after the checkpoint");
-    assert_eq!(a.len(), b.len(), "{name}: {} state messages after the checkpoint, {} resumed", a.len(), b.len());
+    assert!(
+        a.iter()
+            .any(|(t, _, _)| t == topics::MEMBRANE_STATE || t == topics::FLUID_PARTICLES),
+        "{name}: no state after the checkpoint"
+    );
+    assert_eq!(
+        a.len(),
+        b.len(),
+        "{name}: {} state messages after the checkpoint, {} resumed",
+        a.len(),
+        b.len()
+    );
     for (x, y) in a.iter().zip(&b) {
         assert!(x == y, "{name}: {} at t = {} ns differs after resuming", x.0, x.1);
     }
     // the loaded state itself is logged as the run that saved it logged it
     let at = |log: &[(String, u64, Vec<u8>)]| -> Vec<(String, u64, Vec<u8>)> {
-        log.iter().filter(|(topic, t, _)| *t == loaded && topic == topics::MEMBRANE_STATE).cloned().collect()
+        log.iter()
+            .filter(|(topic, t, _)| *t == loaded && topic == topics::MEMBRANE_STATE)
+            .cloned()
+            .collect()
     };
-    assert_eq!(at(&messages(&full)), at(&resumed_msgs), "{name}: the loaded step's membrane state");
+    assert_eq!(
+        at(&messages(&full)),
+        at(&resumed_msgs),
+        "{name}: the loaded step's membrane state"
+    );
     let summary = |log: &Path| common::decode::<Accumulated>(log, topics::SUMMARY);
     assert_eq!(summary(&full), summary(&resumed), "{name}: /run/summary");
 }
@@ -94,7 +119,11 @@ fn glass_explicit_resumes_bit_for_bit() {
 
 #[test]
 fn glass_implicit_iqn_ils_resumes_bit_for_bit() {
-    let sets = ["coupling.scheme=implicit", "coupling.acceleration=iqn-ils", "coupling.reuse=4"];
+    let sets = [
+        "coupling.scheme=implicit",
+        "coupling.acceleration=iqn-ils",
+        "coupling.reuse=4",
+    ];
     resumes_bit_for_bit("glass-iqnils", "glass", &sets, 10, "0.04", &[]);
 }
 
@@ -118,7 +147,11 @@ fn droplet_slope_mps_resumes_bit_for_bit() {
 /// `membrane.command` running `script` (from the repository root) with the tests' Python.
 fn python_node(script: &str) -> String {
     let script = common::repo_root().join(script);
-    format!("membrane.command=[\"{}\", \"{}\"]", common::python_exe().display(), script.display())
+    format!(
+        "membrane.command=[\"{}\", \"{}\"]",
+        common::python_exe().display(),
+        script.display()
+    )
 }
 
 #[test]
@@ -131,14 +164,25 @@ fn a_python_membrane_resumes_bit_for_bit() {
 fn a_python_solver_without_checkpoints_stops_a_checkpointing_run_with_why() {
     let node = python_node("examples/python/membrane_leapfrog.py");
     let log = out_file("python-no-save");
-    let e = common::run_fails(&run_args("string", &log, &["time.t_end=0.02", "output.checkpoint_every=5", &node]));
-    assert!(e.contains("membrane node failed at step 5") && e.contains("does not implement save_checkpoint(path)"), "{e}");
+    let e = common::run_fails(&run_args(
+        "string",
+        &log,
+        &["time.t_end=0.02", "output.checkpoint_every=5", &node],
+    ));
+    assert!(
+        e.contains("membrane node failed at step 5") && e.contains("does not implement save_checkpoint(path)"),
+        "{e}"
+    );
 }
 
 /// A checkpoint of a short `string` run (after step 10 of 20), and its log.
 fn string_checkpoint(name: &str) -> (PathBuf, PathBuf) {
     let log = out_file(name);
-    run_ok(&run_args("string", &log, &["time.t_end=0.02", "output.checkpoint_every=10"]));
+    run_ok(&run_args(
+        "string",
+        &log,
+        &["time.t_end=0.02", "output.checkpoint_every=10"],
+    ));
     (cosim::checkpoint_path(&log, 10), log)
 }
 
@@ -189,7 +233,11 @@ fn the_scene_hash_covers_the_physics_and_not_what_a_resume_may_change() {
     let scene = cosim::load_scene("string", &["time.t_end=0.5", "output.every=3", "run.timeout=5"]).unwrap();
     let same = cosim::load_scene("string", &[] as &[&str]).unwrap();
     let other = cosim::load_scene("string", &["membrane.sigma=2"]).unwrap();
-    assert_eq!(scene_hash(&scene), scene_hash(&same), "t_end, output and run do not change the hash");
+    assert_eq!(
+        scene_hash(&scene),
+        scene_hash(&same),
+        "t_end, output and run do not change the hash"
+    );
     assert_ne!(scene_hash(&scene), scene_hash(&other));
     let blob = encode("membrane", &scene_hash(&other), 3, &0u8).unwrap();
     let e = decode::<u8>(&blob, "membrane", Some(&scene_hash(&scene))).unwrap_err();

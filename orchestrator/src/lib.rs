@@ -49,7 +49,7 @@ pub use exchange::NodeLink;
 pub use launcher::Backend;
 pub use participant::{InProcess, Participant};
 pub use replay::{replay, Replay, ReplayOptions, Role};
-pub use report::{CouplingSummary, FluidSummary, MembraneSummary, Summary};
+pub use report::{CheckpointRecord, CouplingSummary, FluidSummary, MembraneSummary, Summary};
 pub use run::{checkpoint_path, default_out, default_resume_out, resume, run, RunOptions};
 pub use schemas::scene::Scene;
 

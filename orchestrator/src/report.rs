@@ -25,6 +25,16 @@ pub struct Stats {
     pub coupling_iterations: u64,
     pub max_coupling_iterations: u32,
     pub unconverged_steps: u64,
+    /// Checkpoints written (`output.checkpoint_every`).
+    pub checkpoints: Vec<CheckpointRecord>,
+}
+
+/// One checkpoint a run wrote: after which step, its size, the wall time to take and write it.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CheckpointRecord {
+    pub step: u64,
+    pub bytes: u64,
+    pub seconds: f64,
 }
 
 impl Stats {
@@ -106,6 +116,7 @@ impl Stats {
             }),
             flux_periods: Vec::new(),
             droplet: None,
+            checkpoints: self.checkpoints.clone(),
             stepping_seconds: self.step_seconds.iter().sum(),
             exchange_median: percentile(&ex, 0.5),
             exchange_p99: percentile(&ex, 0.99),
@@ -157,6 +168,8 @@ pub struct Summary {
     pub flux_periods: Vec<(f64, f64)>,
     /// A droplet's last measured shape.
     pub droplet: Option<schemas::topics::DropletState>,
+    /// Checkpoints written, the resumed run's own and those before its checkpoint.
+    pub checkpoints: Vec<CheckpointRecord>,
     /// Wall time inside the step loop (excludes start-up and shutdown).
     pub stepping_seconds: f64,
     pub exchange_median: f64,
@@ -237,6 +250,17 @@ impl Summary {
             p += &format!(
                 " Coupling: {:.2} passes per step on average, {} at most, {} steps unconverged.",
                 c.mean_iterations, c.max_iterations, c.unconverged_steps
+            );
+        }
+        if let Some(last) = self.checkpoints.last() {
+            let n = self.checkpoints.len() as f64;
+            p += &format!(
+                " Checkpoints: {} ({:.3} MB and {:.1} ms each on average), the last after step {}: {}.",
+                self.checkpoints.len(),
+                self.checkpoints.iter().map(|c| c.bytes as f64).sum::<f64>() / n / 1e6,
+                1e3 * self.checkpoints.iter().map(|c| c.seconds).sum::<f64>() / n,
+                last.step,
+                crate::checkpoint_path(out, last.step).display()
             );
         }
         p + &format!(" Log: {}", out.display())

@@ -70,7 +70,8 @@ pub fn encode<T: Serialize>(kind: &str, scene_hash: &str, step: u64, body: &T) -
     };
     let mut out = MAGIC.to_vec();
     out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
-    let encoded = bincode::serde::encode_to_vec((&header, body), config()).map_err(|e| CheckpointError::Encode(e.to_string()))?;
+    let encoded =
+        bincode::serde::encode_to_vec((&header, body), config()).map_err(|e| CheckpointError::Encode(e.to_string()))?;
     out.extend_from_slice(&encoded);
     let sum = Sha256::digest(&out);
     out.extend_from_slice(&sum);
@@ -88,7 +89,10 @@ pub fn decode<T: DeserializeOwned>(
     let ((header, body), used): ((Header, T), usize) =
         bincode::serde::decode_from_slice(inner, config()).map_err(|e| CheckpointError::Damaged(e.to_string()))?;
     if used != inner.len() {
-        return Err(CheckpointError::Damaged(format!("{} bytes after the state", inner.len() - used)));
+        return Err(CheckpointError::Damaged(format!(
+            "{} bytes after the state",
+            inner.len() - used
+        )));
     }
     if header.kind != kind {
         return Err(CheckpointError::Kind {
@@ -125,7 +129,9 @@ fn checked(bytes: &[u8]) -> Result<&[u8], CheckpointError> {
     }
     let (content, sum) = bytes.split_at(bytes.len() - CHECKSUM_LEN);
     if Sha256::digest(content).as_slice() != sum {
-        return Err(CheckpointError::Damaged("its checksum does not match its contents (cut short or altered)".into()));
+        return Err(CheckpointError::Damaged(
+            "its checksum does not match its contents (cut short or altered)".into(),
+        ));
     }
     Ok(&content[head..])
 }
@@ -133,7 +139,10 @@ fn checked(bytes: &[u8]) -> Result<&[u8], CheckpointError> {
 /// Write `bytes` to `path` through a temporary name in the same folder and a rename, so a
 /// crash never leaves half a checkpoint under the real name.
 pub fn write_file(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
     let written = std::fs::write(&tmp, bytes).and_then(|()| std::fs::rename(&tmp, path));
     if written.is_err() {
@@ -173,20 +182,35 @@ mod tests {
         let blob = encode("membrane", "abc", 7, &body).unwrap();
         let (h, back): (Header, (u64, Vec<f64>)) = decode(&blob, "membrane", Some("abc")).unwrap();
         assert_eq!((h.step, back.0), (7, 3));
-        assert_eq!(back.1.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), body.1.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
+        assert_eq!(
+            back.1.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+            body.1.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+        );
         let e = decode::<(u64, Vec<f64>)>(&blob, "fluid", Some("abc")).unwrap_err();
         assert!(matches!(e, CheckpointError::Kind { .. }), "{e}");
         let e = decode::<(u64, Vec<f64>)>(&blob, "membrane", Some("abd")).unwrap_err();
         assert!(e.to_string().contains("another scene"), "{e}");
         let mut bad = blob.clone();
         bad[20] ^= 1;
-        assert!(matches!(decode::<(u64, Vec<f64>)>(&bad, "membrane", None), Err(CheckpointError::Damaged(_))));
+        assert!(matches!(
+            decode::<(u64, Vec<f64>)>(&bad, "membrane", None),
+            Err(CheckpointError::Damaged(_))
+        ));
         let e = decode::<(u64, Vec<f64>)>(&blob[..blob.len() - 1], "membrane", None).unwrap_err();
         assert!(matches!(e, CheckpointError::Damaged(_)), "{e}");
         let mut other = blob.clone();
         other[8] = 9;
-        assert_eq!(decode::<(u64, Vec<f64>)>(&other, "membrane", None).unwrap_err(), CheckpointError::Version { found: 9, expected: FORMAT_VERSION });
-        assert_eq!(decode::<u8>(b"MCAP0000", "run", None).unwrap_err(), CheckpointError::NotACheckpoint);
+        assert_eq!(
+            decode::<(u64, Vec<f64>)>(&other, "membrane", None).unwrap_err(),
+            CheckpointError::Version {
+                found: 9,
+                expected: FORMAT_VERSION
+            }
+        );
+        assert_eq!(
+            decode::<u8>(b"MCAP0000", "run", None).unwrap_err(),
+            CheckpointError::NotACheckpoint
+        );
     }
 
     #[test]

@@ -59,7 +59,10 @@ impl Acceleration for Aitken {
 
     fn recall(&mut self, memory: super::Memory) -> Result<(), String> {
         match memory {
-            super::Memory::Aitken(a) => Ok(*self = a),
+            super::Memory::Aitken(a) => {
+                *self = a;
+                Ok(())
+            }
             m => Err(m.mismatch("aitken")),
         }
     }

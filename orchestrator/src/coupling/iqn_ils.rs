@@ -92,7 +92,10 @@ impl Acceleration for IqnIls {
 
     fn recall(&mut self, memory: super::Memory) -> Result<(), String> {
         match memory {
-            super::Memory::IqnIls(a) => Ok(*self = a),
+            super::Memory::IqnIls(a) => {
+                *self = a;
+                Ok(())
+            }
             m => Err(m.mismatch("iqnils")),
         }
     }

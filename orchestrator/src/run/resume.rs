@@ -13,7 +13,7 @@ use crate::coupling::divergence::Divergence;
 use crate::coupling::scheme::CouplerState;
 use crate::launcher::Launcher;
 use crate::log::McapLog;
-use crate::report::{Stats, Summary};
+use crate::report::{CheckpointRecord, Stats, Summary};
 use crate::sides::{log_loads, FluidSideState};
 use crate::Error;
 use schemas::checkpoint::{self, CheckpointError};
@@ -47,7 +47,10 @@ const MAY_CHANGE: [&str; 3] = ["time.t_end", "output.", "run."];
 
 /// Where the checkpoint after `step` of the run logging to `out` goes: beside the log.
 pub fn checkpoint_path(out: &Path, step: u64) -> PathBuf {
-    let stem = out.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let stem = out
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
     out.with_file_name(format!("{stem}.step-{step}.ckpt"))
 }
 
@@ -78,6 +81,7 @@ impl Run<'_> {
 
     /// Write the checkpoint after `step` beside the log `out`.
     pub(super) fn write_checkpoint(&mut self, step: u64, out: &Path) -> Result<(), Error> {
+        let started = std::time::Instant::now();
         let t = step as f64 * self.scene.time.dt;
         let membrane = match self.membrane.as_mut() {
             Some(m) => Some(m.p.save(step, t)?),
@@ -98,7 +102,14 @@ impl Run<'_> {
         let path = checkpoint_path(out, step);
         let bytes = checkpoint::encode("run", &checkpoint::scene_hash(self.scene), step, &body)
             .map_err(|e| Error::io(format!("{}: {e}", path.display())))?;
-        checkpoint::write_file(&path, &bytes).map_err(|e| Error::io(format!("{}: cannot write: {e}", path.display())))
+        checkpoint::write_file(&path, &bytes)
+            .map_err(|e| Error::io(format!("{}: cannot write: {e}", path.display())))?;
+        self.stats.checkpoints.push(CheckpointRecord {
+            step,
+            bytes: bytes.len() as u64,
+            seconds: started.elapsed().as_secs_f64(),
+        });
+        Ok(())
     }
 
     /// Load the participants from `c` and log their loaded states (the step of `c`), which
@@ -117,7 +128,11 @@ impl Run<'_> {
                     p.load(blob, step, t)?;
                 }
                 (None, None) => {}
-                _ => return Err(Error::bad_input(format!("{file}: the checkpoint and the scene differ in having a {side}"))),
+                _ => {
+                    return Err(Error::bad_input(format!(
+                        "{file}: the checkpoint and the scene differ in having a {side}"
+                    )))
+                }
             }
         }
         self.resume_state(c.orchestrator.clone(), file)?;
@@ -142,7 +157,11 @@ pub fn resume(file: &Path, overrides: &[String], options: &RunOptions) -> Result
     if let Some(key) = overrides
         .iter()
         .map(|o| o.split_once('=').map_or(o.as_str(), |(k, _)| k).trim())
-        .find(|k| !MAY_CHANGE.iter().any(|m| k == m || (m.ends_with('.') && k.starts_with(m))))
+        .find(|k| {
+            !MAY_CHANGE
+                .iter()
+                .any(|m| k == m || (m.ends_with('.') && k.starts_with(m)))
+        })
     {
         return Err(Error::bad_input(format!(
             "{name}: key `{key}`: a resumed run may change only time.t_end, output.* and run.* (the rest is the checkpoint's physics)"
@@ -150,7 +169,9 @@ pub fn resume(file: &Path, overrides: &[String], options: &RunOptions) -> Result
     }
     let scene = crate::parse_scene(&format!("{name} (its scene)"), &c.scene, overrides)?;
     if checkpoint::scene_hash(&scene) != header.scene_hash {
-        return Err(Error::bad_input(format!("{name}: its scene does not match its hash: the file was altered")));
+        return Err(Error::bad_input(format!(
+            "{name}: its scene does not match its hash: the file was altered"
+        )));
     }
     if scene.steps() <= c.step {
         return Err(Error::bad_input(format!(
