@@ -20,9 +20,7 @@ pub fn scratch() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
         let exe = std::env::current_exe().expect("the test binary's path");
-        let name = exe
-            .file_stem()
-            .map_or("test".into(), |s| s.to_string_lossy().into_owned());
+        let name = exe.file_stem().map_or("test".into(), |s| s.to_string_lossy().into_owned());
         let name = name.rsplit_once('-').map_or(name.clone(), |(n, _)| n.to_string());
         let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
         let _ = std::fs::remove_dir_all(&dir);
@@ -69,11 +67,7 @@ pub fn assert_nothing_left(what: &str, shm: &BTreeSet<String>, temp: &BTreeSet<S
     let shm_left: Vec<String> = iceoryx_files().difference(shm).cloned().collect();
     assert!(shm_left.is_empty(), "{what}: shared memory left behind: {shm_left:?}");
     let temp_left: Vec<String> = cosim_temp_entries().difference(temp).cloned().collect();
-    assert!(
-        temp_left.is_empty(),
-        "{what}: left in {}: {temp_left:?}",
-        std::env::temp_dir().display()
-    );
+    assert!(temp_left.is_empty(), "{what}: left in {}: {temp_left:?}", std::env::temp_dir().display());
 }
 
 pub fn out_file(name: &str) -> PathBuf {
@@ -88,8 +82,9 @@ pub fn out_file(name: &str) -> PathBuf {
 /// (default `python3`).
 pub fn python_exe() -> &'static Path {
     static PYTHON: OnceLock<PathBuf> = OnceLock::new();
-    PYTHON
-        .get_or_init(|| bootstrap_python().unwrap_or_else(|e| panic!("setting up the tests' Python environment: {e}")))
+    PYTHON.get_or_init(|| {
+        bootstrap_python().unwrap_or_else(|e| panic!("setting up the tests' Python environment: {e}"))
+    })
 }
 
 /// [`python_exe`] as a command, without the user's site packages.
@@ -112,17 +107,14 @@ fn bootstrap_python() -> Result<PathBuf, String> {
     for file in [&requirements, &root.join("python/pyproject.toml")] {
         want += &std::fs::read_to_string(file).map_err(|e| format!("{}: {e}", file.display()))?;
     }
-    let target = Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .parent()
-        .expect("target/tmp has a parent");
+    let target = Path::new(env!("CARGO_TARGET_TMPDIR")).parent().expect("target/tmp has a parent");
     let env = target.join("python-env");
     let exe = env.join("bin/python");
     let stamp = env.join("requirements.installed");
     // Test binaries run one after another, the tests of one in threads: a file lock keeps a
     // second process from using a half-made environment.
     let lock = std::fs::File::create(target.join("python-env.lock")).map_err(|e| e.to_string())?;
-    lock.lock()
-        .map_err(|e| format!("locking the Python environment: {e}"))?;
+    lock.lock().map_err(|e| format!("locking the Python environment: {e}"))?;
     if std::fs::read_to_string(&stamp).is_ok_and(|s| s == want) && exe.exists() {
         return Ok(exe);
     }
@@ -135,17 +127,11 @@ fn bootstrap_python() -> Result<PathBuf, String> {
     let started = Instant::now();
     let _ = std::fs::remove_dir_all(&env);
     let run = |c: &mut Command, what: &str| -> Result<(), String> {
-        let out = c
-            .env("PYTHONNOUSERSITE", "1")
-            .output()
-            .map_err(|e| format!("{what}: {e}"))?;
+        let out = c.env("PYTHONNOUSERSITE", "1").output().map_err(|e| format!("{what}: {e}"))?;
         if out.status.success() {
             Ok(())
         } else {
-            Err(format!(
-                "{what} failed: {}",
-                String::from_utf8_lossy(&out.stderr).trim()
-            ))
+            Err(format!("{what} failed: {}", String::from_utf8_lossy(&out.stderr).trim()))
         }
     };
     run(
@@ -222,10 +208,7 @@ pub fn first_child(pid: u32) -> u32 {
 pub fn assert_exits(pid: u32, limit: Duration, what: &str) {
     let start = Instant::now();
     while alive(pid) {
-        assert!(
-            start.elapsed() < limit,
-            "{what} (pid {pid}) did not exit within {limit:?}"
-        );
+        assert!(start.elapsed() < limit, "{what} (pid {pid}) did not exit within {limit:?}");
         std::thread::sleep(Duration::from_millis(10));
     }
 }
@@ -288,7 +271,11 @@ pub fn kill_and_wait(
 /// membrane's, or the fluid's when there is no membrane) and wait for cosim to exit: its
 /// status, how long it took to notice, its stderr, and the killed node's pid.
 pub fn kill_first_node(args: &[&str]) -> (std::process::ExitStatus, Duration, String, u32) {
-    let mut run = cosim().args(args).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    let mut run = cosim()
+        .args(args)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
     let node = first_child(run.id());
     std::thread::sleep(Duration::from_millis(500));
     let (status, took, stderr) = kill_and_wait(node, &mut run, Duration::from_secs(5));
