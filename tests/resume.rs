@@ -144,6 +144,39 @@ fn droplet_slope_mps_resumes_bit_for_bit() {
     resumes_bit_for_bit("droplet-slope-mps", "droplet-slope-mps", &[], 20, "0.2", &[]);
 }
 
+#[test]
+fn a_finished_run_resumed_with_a_later_end_continues_as_a_longer_run() {
+    // the checkpoint after the last step of a 0.05 run, resumed to 0.1, against a 0.1 run
+    let short = out_file("extend-short");
+    run_ok(&run_args(
+        "string",
+        &short,
+        &["time.t_end=0.05", "output.checkpoint_every=50"],
+    ));
+    let long = out_file("extend-long");
+    run_ok(&run_args("string", &long, &["time.t_end=0.1"]));
+    let resumed = out_file("extend-resumed");
+    let ckpt = cosim::checkpoint_path(&short, 50);
+    let c = ckpt.to_str().unwrap();
+    run_ok(&[
+        "resume",
+        c,
+        "--quiet",
+        "--out",
+        resumed.to_str().unwrap(),
+        "--set",
+        "time.t_end=0.1",
+    ]);
+    let after = 50_000_000; // t = 0.05 s in ns
+    let (a, b) = (states_after(&long, after), states_after(&resumed, after));
+    assert!(
+        !a.is_empty() && a == b,
+        "{} and {} state messages after step 50",
+        a.len(),
+        b.len()
+    );
+}
+
 /// `membrane.command` running `script` (from the repository root) with the tests' Python.
 fn python_node(script: &str) -> String {
     let script = common::repo_root().join(script);
