@@ -2,7 +2,8 @@
 //! segments, service and node records) and no `cosim-*` entry in the temporary directory,
 //! whether the run ends cleanly, fails, loses a killed node, writes checkpoints and is
 //! resumed, or is a benchmark. Its own test binary with one test: cargo runs test binaries
-//! one after another, so no other run adds files while this one looks. (The tests themselves write only under target/.)
+//! one after another, so no other run adds files while this one looks. (The tests themselves
+//! write only under target/.)
 
 mod common;
 use common::*;
