@@ -3,7 +3,7 @@
 //! is reported to the orchestrator as a `Reply::Error` before the process exits non-zero.
 
 use crate::model::{Checkpoint, Membrane};
-use schemas::node_loop::{send_state, serve, NodeSetup, Stepper};
+use schemas::node_loop::{send_state, serve, Identity, NodeSetup, Stepper};
 use schemas::services::{orphan_check, NodeArgs, NodeEnd};
 use schemas::wire::{layout, Command, Reply, ReplyKind, PROTOCOL_VERSION};
 
@@ -24,6 +24,7 @@ fn start(args: &NodeArgs) -> Result<(), String> {
         timeout,
         spin,
         node,
+        scene_hash,
     } = NodeSetup::open(args)?;
     let n = scene.membrane_x().len();
     let end =
@@ -39,11 +40,16 @@ fn start(args: &NodeArgs) -> Result<(), String> {
     end.send(hello, n, |p| p.copy_from_slice(&x))
         .map_err(|e| e.to_string())?;
     send_state(&end, &membrane, 0, 0.0)?;
-    serve(&end, &mut membrane, alive)
+    let id = Identity {
+        role: &args.role,
+        scene_hash: &scene_hash,
+    };
+    serve(&end, &mut membrane, &id, alive)
 }
 
 impl Stepper for Membrane {
     type Saved = Checkpoint;
+    type Durable = Checkpoint;
 
     fn step_index(&self) -> u64 {
         Membrane::step_index(self)
@@ -84,5 +90,15 @@ impl Stepper for Membrane {
 
     fn write_state(&self, _flags: u32, seconds: f64, out: &mut [f64]) {
         Membrane::write_state(self, seconds, out)
+    }
+
+    fn durable(&self) -> Checkpoint {
+        self.checkpoint()
+    }
+
+    fn resume(&mut self, d: Checkpoint) -> Result<(), String> {
+        self.check_checkpoint(&d)?;
+        Membrane::restore(self, &d);
+        Ok(())
     }
 }
