@@ -592,8 +592,14 @@ fn a_signal_stops_the_run_cleanly_with_a_complete_log() {
         let bytes = std::fs::read(&out).unwrap();
         let summary = mcap::Summary::read(&bytes).expect("the log reads").expect("the log has its summary section");
         assert!(summary.stats.is_some_and(|s| s.message_count > 0), "{signal}");
-        let ran = messages(&out).iter().filter(|m| m.0 == "/run/summary").count();
-        assert_eq!(ran, 1, "{signal}: /run/summary");
+        let ran = decode::<RunSummaryMsg>(&out, "/run/summary");
+        assert_eq!(ran.len(), 1, "{signal}: /run/summary");
+        let last = decode::<MembraneStateMsg>(&out, "/membrane/state").last().unwrap().step;
+        let name = if signal == "-INT" { "SIGINT" } else { "SIGTERM" };
+        assert!(ran[0].interrupted && ran[0].stopped_by == name, "{signal}: {:?}", ran[0]);
+        // `string` logs every 10th step: the stopped step is at most 9 past the last logged.
+        assert!((last..last + 10).contains(&ran[0].steps), "{signal}: step {} vs {last}", ran[0].steps);
+        assert!(ran[0].steps < ran[0].steps_planned, "{signal}: {:?}", ran[0]);
         // This run's own folder (named after its pid: other tests run beside this one).
         let own = format!("cosim-{pid}-");
         let left: Vec<String> = cosim_temp_entries().into_iter().filter(|e| e.contains(&own)).collect();

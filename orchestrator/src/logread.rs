@@ -1,6 +1,7 @@
 //! Reading a run's MCAP log back: the scene it ran, and its messages on chosen topics, in
 //! streaming mode (no summary section needed, so the log of a killed run reads up to where it
-//! breaks off).
+//! breaks off). Every log is checked first: a CRC that does not match is reported with its
+//! byte offset rather than read as if it were data.
 
 use crate::Error;
 use std::path::Path;
@@ -51,12 +52,45 @@ pub struct LoadsMsg {
     pub f_v: Vec<f64>,
 }
 
+/// `/run/summary` (`schemas::topics::RunSummary`).
+#[derive(Clone, PartialEq, prost::Message)]
+pub struct RunSummaryMsg {
+    #[prost(uint64, tag = "1")]
+    pub steps: u64,
+    #[prost(double, tag = "2")]
+    pub t_end: f64,
+    #[prost(double, tag = "3")]
+    pub wall_seconds: f64,
+    #[prost(double, tag = "4")]
+    pub max_volume_error: f64,
+    #[prost(double, tag = "5")]
+    pub energy_start: f64,
+    #[prost(double, tag = "6")]
+    pub energy_end: f64,
+    #[prost(double, tag = "7")]
+    pub seconds_per_step: f64,
+    #[prost(uint64, tag = "8")]
+    pub steps_planned: u64,
+    #[prost(bool, tag = "9")]
+    pub interrupted: bool,
+    #[prost(string, tag = "10")]
+    pub stopped_by: String,
+}
+
 impl LogFile {
-    /// Read the log at `path`; one that cannot be read is bad input.
+    /// Read the log at `path` and check it ([`check`]); one that cannot be read, or is
+    /// damaged, is bad input (a torn one, as a killed run or a run under way leaves it, reads
+    /// up to its last complete record).
     pub fn open(path: &Path) -> Result<Self, Error> {
         let name = path.display().to_string();
         let bytes = std::fs::read(path).map_err(|e| Error::bad_input(format!("{name}: cannot read: {e}")))?;
+        check(&bytes).map_err(|d| Error::bad_input(format!("{name}: {d}")))?;
         Ok(Self { name, bytes })
+    }
+
+    /// The whole file.
+    pub fn bytes(&self) -> &[u8] {
+        &self.bytes
     }
 
     /// The scene as run: the metadata record `scene`, key `toml`.
@@ -123,4 +157,120 @@ pub fn each_message(
         }
     }
     Ok(None)
+}
+
+/// Where a log stands, from a walk over its records.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Extent {
+    /// The end of the last complete record of the data section: where a torn log is cut
+    /// back to before it is given an end.
+    pub data_end: usize,
+    /// It ends as a finished log does: data end, summary, footer and the closing magic.
+    pub finished: bool,
+}
+
+/// Where a log is damaged (a CRC that does not match, a chunk that does not decompress), as
+/// opposed to torn (cut off after its last complete record, as a killed run leaves it).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("damaged at byte {offset}: {what}")]
+pub struct Damage {
+    pub offset: usize,
+    pub what: String,
+}
+
+/// Bytes of a record's opcode and length.
+const RECORD_HEAD: usize = 9;
+/// Bytes of the footer record (opcode, length, summary start, summary offset start, CRC).
+const FOOTER_LEN: usize = RECORD_HEAD + 20;
+
+/// Walk the records of a log, checking every chunk's CRC, the data section's and the
+/// summary's (where the writer recorded them). A log cut off inside a record is not damaged:
+/// the walk ends at its last complete record.
+pub fn check(bytes: &[u8]) -> Result<Extent, Damage> {
+    let magic = mcap::MAGIC.len();
+    if bytes.len() < magic || bytes[..magic] != *mcap::MAGIC {
+        return Err(Damage {
+            offset: 0,
+            what: "not an MCAP file (it does not start with the MCAP magic)".into(),
+        });
+    }
+    let (mut offset, mut chunks) = (magic, 0);
+    while let Some((op, body)) = record_at(bytes, offset) {
+        let damaged = |what: String| Damage { offset, what };
+        match op {
+            mcap::records::op::CHUNK => {
+                chunks += 1;
+                check_chunk(body).map_err(|e| damaged(format!("chunk {chunks}: {e}")))?;
+            }
+            mcap::records::op::DATA_END => {
+                let saved = u32::from_le_bytes(body.get(..4).and_then(|b| b.try_into().ok()).unwrap_or_default());
+                let calculated = crc32fast::hash(&bytes[..offset]);
+                if saved != 0 && saved != calculated {
+                    return Err(damaged(format!(
+                        "the data section's CRC does not match (saved {saved:08x}, calculated {calculated:08x})"
+                    )));
+                }
+                return Ok(Extent {
+                    data_end: offset,
+                    finished: check_footer(bytes)?,
+                });
+            }
+            _ => {}
+        }
+        offset += RECORD_HEAD + body.len();
+    }
+    Ok(Extent {
+        data_end: offset,
+        finished: false,
+    })
+}
+
+/// The opcode and body of the record at `offset`, if all of it is there.
+fn record_at(bytes: &[u8], offset: usize) -> Option<(u8, &[u8])> {
+    let head = bytes.get(offset..offset.checked_add(RECORD_HEAD)?)?;
+    let len = usize::try_from(u64::from_le_bytes(head[1..].try_into().ok()?)).ok()?;
+    let start = offset + RECORD_HEAD;
+    Some((head[0], bytes.get(start..start.checked_add(len)?)?))
+}
+
+/// A chunk decompresses, and to its CRC when it has one.
+fn check_chunk(body: &[u8]) -> Result<(), String> {
+    let Ok(mcap::records::Record::Chunk { header, data }) = mcap::read::parse_record(mcap::records::op::CHUNK, body)
+    else {
+        return Err("its header does not parse".into());
+    };
+    for record in mcap::read::ChunkReader::new(header, &data).map_err(|e| e.to_string())? {
+        record.map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
+/// Whether the log ends with a footer and the closing magic (a finished log); damage if the
+/// footer's summary CRC does not match.
+fn check_footer(bytes: &[u8]) -> Result<bool, Damage> {
+    let magic = mcap::MAGIC.len();
+    let Some(at) = bytes.len().checked_sub(magic + FOOTER_LEN) else {
+        return Ok(false);
+    };
+    let footer = &bytes[at..bytes.len() - magic];
+    if bytes[bytes.len() - magic..] != *mcap::MAGIC || footer[0] != mcap::records::op::FOOTER {
+        return Ok(false);
+    }
+    let field = |i: usize| u64::from_le_bytes(footer[RECORD_HEAD + 8 * i..RECORD_HEAD + 8 * (i + 1)].try_into().unwrap());
+    let saved = u32::from_le_bytes(footer[FOOTER_LEN - 4..].try_into().unwrap());
+    // The CRC covers the summary section (starting where the footer says, or at the footer
+    // itself when there is none) up to the CRC field.
+    let start = match usize::try_from(field(0)) {
+        Ok(0) => at,
+        Ok(s) if s <= at => s,
+        _ => return Err(Damage { offset: at, what: "the footer points outside the file".into() }),
+    };
+    let calculated = crc32fast::hash(&bytes[start..bytes.len() - magic - 4]);
+    if saved != 0 && saved != calculated {
+        return Err(Damage {
+            offset: start,
+            what: format!("the summary section's CRC does not match (saved {saved:08x}, calculated {calculated:08x})"),
+        });
+    }
+    Ok(true)
 }

@@ -100,7 +100,8 @@ pub fn render(input: &Path, out: &Path, req: &Request) -> Result<Picture, Error>
     if let Some(t) = req.times.iter().find(|t| !t.is_finite()) {
         return Err(bad(format!("time {t} is not a number")));
     }
-    let bytes = std::fs::read(input).map_err(|e| bad(format!("cannot read: {e}")))?;
+    let file = crate::logread::LogFile::open(input)?;
+    let bytes = file.bytes();
 
     // Pass 1: when each message was logged.
     let (mut cloud_times, mut membrane_times) = (Vec::new(), Vec::new());

@@ -187,7 +187,13 @@ impl<'a> Run<'a> {
         let mut done = 0;
         for step in 1..=steps {
             let clock = Clock::new(self.scene, step);
-            self.step(&clock, log)?;
+            if let Err(e) = self.step(&clock, log) {
+                if log.failed() {
+                    // The nodes are well: let them end as at the end of a run.
+                    let _ = self.finish_nodes(done);
+                }
+                return Err(e);
+            }
             progress.update(step, || format!("t = {:.4} of {:.4}", clock.t1, steps as f64 * dt));
             done = step;
             if crate::stop::requested().is_some() {
@@ -195,8 +201,10 @@ impl<'a> Run<'a> {
             }
         }
         progress.finish();
-        let summary = self.finish(done, started, log)?;
-        match crate::stop::requested() {
+        // Read once: the summary and the error say the same.
+        let stopped_by = crate::stop::requested();
+        let summary = self.finish(done, started, stopped_by, log)?;
+        match stopped_by {
             Some(signal) => Err(Error::Interrupted {
                 signal,
                 failure: crate::error::Failure {
@@ -314,8 +322,8 @@ impl<'a> Run<'a> {
         })
     }
 
-    /// Tell the participants the run is over, and sum it up in the summary and the log.
-    fn finish(mut self, steps: u64, started: Instant, log: &mut McapLog) -> Result<Summary, Error> {
+    /// Tell the participants the run is over after `steps`; the time it ended at.
+    fn finish_nodes(&mut self, steps: u64) -> Result<f64, Error> {
         let t_end = steps as f64 * self.scene.time.dt;
         if let Some(m) = self.membrane.as_mut() {
             m.p.finish(steps, t_end)?;
@@ -323,6 +331,18 @@ impl<'a> Run<'a> {
         if let Some(f) = self.fluid.as_mut() {
             f.p.finish(steps, t_end)?;
         }
+        Ok(t_end)
+    }
+
+    /// Tell the participants the run is over, and sum it up in the summary and the log.
+    fn finish(
+        mut self,
+        steps: u64,
+        started: Instant,
+        stopped_by: Option<i32>,
+        log: &mut McapLog,
+    ) -> Result<Summary, Error> {
+        let t_end = self.finish_nodes(steps)?;
         let mut summary = self.stats.summary(steps, t_end, started.elapsed().as_secs_f64());
         summary.flux_periods = self.fluid.as_ref().map_or(Vec::new(), |f| f.flux_periods().to_vec());
         summary.droplet = self.membrane.as_ref().and_then(|m| m.droplet());
@@ -335,6 +355,9 @@ impl<'a> Run<'a> {
             energy_start: m.map_or(0.0, |m| m.energy_start),
             energy_end: m.map_or(0.0, |m| m.energy_end),
             seconds_per_step: summary.seconds_per_step(),
+            steps_planned: self.scene.steps(),
+            interrupted: stopped_by.is_some(),
+            stopped_by: stopped_by.map(crate::stop::name).unwrap_or_default(),
         };
         log.write(topics::SUMMARY, t_end, &record)?;
         Ok(summary)

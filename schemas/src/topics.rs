@@ -117,6 +117,7 @@ pub struct Diagnostics {
 
 #[derive(Debug, Clone, PartialEq, foxglove::Encode)]
 pub struct RunSummary {
+    /// Steps taken (the last one logged).
     pub steps: u64,
     pub t_end: f64,
     pub wall_seconds: f64,
@@ -124,6 +125,12 @@ pub struct RunSummary {
     pub energy_start: f64,
     pub energy_end: f64,
     pub seconds_per_step: f64,
+    /// Steps the scene asks for: `steps` is fewer when the run was stopped early.
+    pub steps_planned: u64,
+    /// A signal stopped the run after step `steps`.
+    pub interrupted: bool,
+    /// The signal that stopped it (`SIGINT`, `SIGTERM`, `SIGHUP`), empty when none did.
+    pub stopped_by: String,
 }
 
 #[derive(Debug, Clone, PartialEq, foxglove::Encode)]

@@ -231,7 +231,7 @@ pub fn alive(pid: u32) -> bool {
 
 /// `/membrane/state` and `/fluid/loads` as the library reads them back.
 #[allow(unused_imports)] // each test binary uses its own part
-pub use cosim::logread::{LoadsMsg, MembraneStateMsg};
+pub use cosim::logread::{LoadsMsg, MembraneStateMsg, RunSummaryMsg};
 
 /// Every message on `topic`, decoded as `M`.
 pub fn decode<M: prost::Message + Default>(path: &Path, topic: &str) -> Vec<M> {
