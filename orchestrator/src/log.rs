@@ -133,7 +133,8 @@ fn open_owned(path: &Path) -> Result<File, Error> {
         }
         Err(std::fs::TryLockError::Error(e)) => return Err(Error::io(format!("{name}: cannot lock: {e}"))),
     }
-    file.set_len(0).map_err(|e| Error::io(format!("{name}: cannot empty: {e}")))?;
+    file.set_len(0)
+        .map_err(|e| Error::io(format!("{name}: cannot empty: {e}")))?;
     Ok(file)
 }
 
@@ -221,7 +222,11 @@ impl McapLog {
         self.owned.as_ref().is_some_and(|o| o.failed.get().is_some())
     }
 
-    fn channel<T: Encode>(writer: &mut Writer, channels: &mut HashMap<&'static str, u16>, topic: &'static str) -> mcap::McapResult<u16> {
+    fn channel<T: Encode>(
+        writer: &mut Writer,
+        channels: &mut HashMap<&'static str, u16>,
+        topic: &'static str,
+    ) -> mcap::McapResult<u16> {
         if let Some(&id) = channels.get(topic) {
             return Ok(id);
         }
@@ -251,7 +256,9 @@ impl McapLog {
         };
         let flush = self.last_flush.elapsed() >= FLUSH_EVERY;
         let written = Self::channel::<T>(writer, &mut self.channels, topic)
-            .and_then(|channel_id| writer.write_to_known_channel(&mcap::records::MessageHeader { channel_id, ..header }, &self.buf))
+            .and_then(|channel_id| {
+                writer.write_to_known_channel(&mcap::records::MessageHeader { channel_id, ..header }, &self.buf)
+            })
             // Close the current chunk and push it to the file.
             .and_then(|()| if flush { writer.flush() } else { Ok(()) });
         if flush {
@@ -277,7 +284,10 @@ impl McapLog {
             return Error::io(what);
         };
         let name = owned.path.display();
-        let cause = owned.failed.get().map_or(what, |(_, os)| format!("writing the log: {os}"));
+        let cause = owned
+            .failed
+            .get()
+            .map_or(what, |(_, os)| format!("writing the log: {os}"));
         let state = match end_torn(&owned.file) {
             Ok(Some(true)) => "it is readable up to its last complete chunk, with a valid end".to_string(),
             Ok(Some(false)) => "it is readable up to its last complete chunk (no space left for its end)".to_string(),
@@ -394,7 +404,12 @@ mod tests {
     /// Write [`MESSAGES`] messages (a chunk every 20) to `path` through a disk full at `cap`;
     /// the error that stopped it, if one did.
     fn write_log(path: &Path, cap: u64) -> Option<Error> {
-        let full = |file: &File| -> io::Result<Box<dyn Storage>> { Ok(Box::new(FullAt { file: file.try_clone()?, cap })) };
+        let full = |file: &File| -> io::Result<Box<dyn Storage>> {
+            Ok(Box::new(FullAt {
+                file: file.try_clone()?,
+                cap,
+            }))
+        };
         let mut log = match McapLog::create_with(path, "a = 1", "test", full) {
             Ok(log) => log,
             Err(e) => return Some(e),
@@ -435,9 +450,13 @@ mod tests {
         caps.extend([1, 7, 8, 9, size - 1, size - 8, size - 9]);
         for cap in caps {
             let path = dir.join(&format!("full-at-{cap}.mcap"));
-            let e = write_log(&path, cap).unwrap_or_else(|| panic!("a disk full at {cap} of {size} bytes went unnoticed"));
+            let e =
+                write_log(&path, cap).unwrap_or_else(|| panic!("a disk full at {cap} of {size} bytes went unnoticed"));
             let text = e.to_string();
-            assert!(text.contains(path.to_str().unwrap()) && text.contains("os error 28"), "{cap}: {text}");
+            assert!(
+                text.contains(path.to_str().unwrap()) && text.contains("os error 28"),
+                "{cap}: {text}"
+            );
             assert!(text.contains("with a valid end"), "{cap}: {text}");
             let bytes = std::fs::read(&path).unwrap();
             let extent = crate::logread::check(&bytes).unwrap_or_else(|d| panic!("{cap}: {d}"));
@@ -445,9 +464,17 @@ mod tests {
             // The seeking reader: a footer without a summary.
             mcap::Summary::read(&bytes).unwrap_or_else(|e| panic!("{cap}: {e}"));
             let steps = read_back(&bytes);
-            assert_eq!(steps, (1..=steps.len() as u64).collect::<Vec<_>>(), "{cap}: the messages are a prefix");
+            assert_eq!(
+                steps,
+                (1..=steps.len() as u64).collect::<Vec<_>>(),
+                "{cap}: the messages are a prefix"
+            );
             if cap > size * 3 / 4 {
-                assert!(steps.len() >= 200, "{cap}: {} of the chunks written were kept", steps.len());
+                assert!(
+                    steps.len() >= 200,
+                    "{cap}: {} of the chunks written were kept",
+                    steps.len()
+                );
             }
         }
     }
@@ -458,8 +485,13 @@ mod tests {
         let path = dir.join("owned.mcap");
         let mut first = McapLog::create(&path, "a = 1", "first").unwrap();
         first.write("/run/summary", 1.0, &message(1)).unwrap();
-        let second = McapLog::create(&path, "a = 2", "second").err().expect("the second log is refused");
-        assert!(second.to_string().contains("another run is writing this log"), "{second}");
+        let second = McapLog::create(&path, "a = 2", "second")
+            .err()
+            .expect("the second log is refused");
+        assert!(
+            second.to_string().contains("another run is writing this log"),
+            "{second}"
+        );
         first.write("/run/summary", 2.0, &message(2)).unwrap();
         first.finish().unwrap();
         let bytes = std::fs::read(&path).unwrap();
@@ -467,5 +499,28 @@ mod tests {
         assert_eq!(read_back(&bytes), [1, 2]);
         // Once the first is done, the file is free again.
         McapLog::create(&path, "a = 2", "third").unwrap().finish().unwrap();
+    }
+
+    #[test]
+    fn a_flipped_byte_anywhere_in_a_log_is_found() {
+        let dir = TempDir::create("log-flipped").unwrap();
+        let path = dir.join("small.mcap");
+        let mut log = McapLog::create(&path, "a = 1", "small").unwrap();
+        for i in 1..=6 {
+            log.last_flush = Instant::now() - FLUSH_EVERY;
+            log.write("/run/summary", i as f64, &message(i)).unwrap();
+        }
+        log.finish().unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        let whole = crate::logread::check(&bytes).unwrap();
+        for at in 0..bytes.len() {
+            let mut flipped = bytes.clone();
+            flipped[at] ^= 0x10;
+            // Damage, or (a length, an opcode, the end magic) a log that no longer ends as
+            // it did: never read as the whole log.
+            if let Ok(extent) = crate::logread::check(&flipped) {
+                assert_ne!(extent, whole, "a flipped byte {at} of {} went unnoticed", bytes.len());
+            }
+        }
     }
 }

@@ -212,7 +212,7 @@ pub fn check(bytes: &[u8]) -> Result<Extent, Damage> {
                 }
                 return Ok(Extent {
                     data_end: offset,
-                    finished: check_footer(bytes)?,
+                    finished: check_footer(bytes, offset + RECORD_HEAD + body.len())?,
                 });
             }
             _ => {}
@@ -233,21 +233,72 @@ fn record_at(bytes: &[u8], offset: usize) -> Option<(u8, &[u8])> {
     Some((head[0], bytes.get(start..start.checked_add(len)?)?))
 }
 
-/// A chunk decompresses, and to its CRC when it has one.
+/// A chunk decompresses to the size and the CRC its header gives (when it gives one). Checked
+/// on the data as it streams out, before any record inside is parsed.
 fn check_chunk(body: &[u8]) -> Result<(), String> {
     let Ok(mcap::records::Record::Chunk { header, data }) = mcap::read::parse_record(mcap::records::op::CHUNK, body)
     else {
         return Err("its header does not parse".into());
     };
-    for record in mcap::read::ChunkReader::new(header, &data).map_err(|e| e.to_string())? {
-        record.map_err(|e| e.to_string())?;
+    if header.uncompressed_crc == 0 {
+        return Ok(());
     }
-    Ok(())
+    let mut out = Hashed {
+        hasher: crc32fast::Hasher::new(),
+        len: 0,
+        limit: header.uncompressed_size,
+    };
+    match header.compression.as_str() {
+        "" => std::io::Write::write_all(&mut out, &data),
+        "zstd" => zstd::stream::copy_decode(&*data, &mut out),
+        other => return Err(format!("its compression `{other}` is not one cosim reads")),
+    }
+    .map_err(|e| format!("it does not decompress: {e}"))?;
+    if out.len != header.uncompressed_size {
+        return Err(format!(
+            "it decompresses to {} bytes, its header says {}",
+            out.len, header.uncompressed_size
+        ));
+    }
+    let calculated = out.hasher.finalize();
+    match calculated == header.uncompressed_crc {
+        true => Ok(()),
+        false => Err(format!(
+            "its CRC does not match (saved {:08x}, calculated {calculated:08x})",
+            header.uncompressed_crc
+        )),
+    }
+}
+
+/// A sink that hashes what it is given, refusing more than `limit` bytes.
+struct Hashed {
+    hasher: crc32fast::Hasher,
+    len: u64,
+    limit: u64,
+}
+
+impl std::io::Write for Hashed {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.len += buf.len() as u64;
+        if self.len > self.limit {
+            return Err(std::io::Error::other(format!(
+                "more than the {} bytes its header says",
+                self.limit
+            )));
+        }
+        self.hasher.update(buf);
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
 }
 
 /// Whether the log ends with a footer and the closing magic (a finished log); damage if the
-/// footer's summary CRC does not match.
-fn check_footer(bytes: &[u8]) -> Result<bool, Damage> {
+/// footer's summary CRC does not match, or its summary does not start at `summary`, where the
+/// data end record ends.
+fn check_footer(bytes: &[u8], summary: usize) -> Result<bool, Damage> {
     let magic = mcap::MAGIC.len();
     let Some(at) = bytes.len().checked_sub(magic + FOOTER_LEN) else {
         return Ok(false);
@@ -256,15 +307,27 @@ fn check_footer(bytes: &[u8]) -> Result<bool, Damage> {
     if bytes[bytes.len() - magic..] != *mcap::MAGIC || footer[0] != mcap::records::op::FOOTER {
         return Ok(false);
     }
-    let field = |i: usize| u64::from_le_bytes(footer[RECORD_HEAD + 8 * i..RECORD_HEAD + 8 * (i + 1)].try_into().unwrap());
+    let field = |i: usize| {
+        u64::from_le_bytes(
+            footer[RECORD_HEAD + 8 * i..RECORD_HEAD + 8 * (i + 1)]
+                .try_into()
+                .unwrap(),
+        )
+    };
     let saved = u32::from_le_bytes(footer[FOOTER_LEN - 4..].try_into().unwrap());
     // The CRC covers the summary section (starting where the footer says, or at the footer
     // itself when there is none) up to the CRC field.
     let start = match usize::try_from(field(0)) {
         Ok(0) => at,
-        Ok(s) if s <= at => s,
-        _ => return Err(Damage { offset: at, what: "the footer points outside the file".into() }),
+        Ok(s) => s,
+        Err(_) => usize::MAX,
     };
+    if start != summary {
+        return Err(Damage {
+            offset: at,
+            what: format!("the summary starts at byte {start} by the footer, but the data section ends at {summary}"),
+        });
+    }
     let calculated = crc32fast::hash(&bytes[start..bytes.len() - magic - 4]);
     if saved != 0 && saved != calculated {
         return Err(Damage {

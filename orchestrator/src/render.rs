@@ -105,7 +105,7 @@ pub fn render(input: &Path, out: &Path, req: &Request) -> Result<Picture, Error>
 
     // Pass 1: when each message was logged.
     let (mut cloud_times, mut membrane_times) = (Vec::new(), Vec::new());
-    let stopped_early = each_message(&bytes, |topic, t, _| {
+    let stopped_early = each_message(bytes, |topic, t, _| {
         match topic {
             Topic::Particles => cloud_times.push(t),
             Topic::Membrane => membrane_times.push(t),
@@ -144,7 +144,7 @@ pub fn render(input: &Path, out: &Path, req: &Request) -> Result<Picture, Error>
     let mut states: HashMap<usize, MembraneStateMsg> = HashMap::new();
     let mut paths: BTreeMap<u32, Vec<(f64, f64, f64)>> = BTreeMap::new();
     let mut counts = (0, 0);
-    each_message(&bytes, |topic, t, data| {
+    each_message(bytes, |topic, t, data| {
         match topic {
             Topic::Particles => {
                 let i = counts.0;

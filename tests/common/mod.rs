@@ -311,3 +311,19 @@ pub fn point_cloud(data: &[u8]) -> Vec<Particle> {
         })
         .collect()
 }
+
+/// What the run of orchestrator `pid` left behind: its `cosim-<pid>-` temporary folders and
+/// the iceoryx2 node records of its processes (their details name the run, `cosim-<pid>-`).
+/// Unlike [`assert_nothing_left`], this holds on a machine where other runs come and go.
+pub fn run_leftovers(pid: u32) -> Vec<String> {
+    let own = format!("cosim-{pid}-");
+    let mut left: Vec<String> = cosim_temp_entries().into_iter().filter(|e| e.contains(&own)).collect();
+    let nodes = std::fs::read_dir("/tmp/iceoryx2/nodes").into_iter().flatten().flatten();
+    for node in nodes {
+        let details = node.path().join("iox2_node.details");
+        if std::fs::read_to_string(&details).is_ok_and(|d| d.contains(&format!("name = \"{own}"))) {
+            left.push(node.path().display().to_string());
+        }
+    }
+    left
+}
