@@ -227,3 +227,45 @@ fn a_damaged_log_is_refused_by_every_reader_naming_the_byte() {
         out.with_extension("png").to_str().unwrap(),
     ]);
 }
+
+#[test]
+fn a_killed_run_leaves_its_log_in_place_and_cosim_repair_ends_it() {
+    let out = out_file("killed");
+    let run = endless(&out);
+    let pid = run.id();
+    wait_for_bytes(&out, 100_000);
+    // A log being written: read up to its last complete chunk; not repaired under the run.
+    let png = out.with_extension("png");
+    let live = cosim_output(&["render", out.to_str().unwrap(), "--out", png.to_str().unwrap()]);
+    assert!(live.status.success(), "{}", String::from_utf8_lossy(&live.stderr));
+    let busy = cosim_output(&["repair", out.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&busy.stderr);
+    assert_eq!(busy.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("another run is writing this log"), "{stderr}");
+    signal(pid, "-KILL");
+    let _ = run.wait_with_output().unwrap();
+    // Torn where the kill cut it: the seeking Python reader cannot use it as it is.
+    assert!(
+        !python_read(&out, "seeking").status.success(),
+        "a torn log read as whole"
+    );
+    let torn = std::fs::read(&out).unwrap();
+    let repaired = cosim_output(&["repair", out.to_str().unwrap()]);
+    let stdout = String::from_utf8_lossy(&repaired.stdout);
+    assert!(
+        repaired.status.success() && stdout.contains("ended after its last complete record"),
+        "{stdout}"
+    );
+    python_reads(&out, "/membrane/state");
+    // What was complete is kept: every state the torn log streamed.
+    let kept = std::fs::read(&out).unwrap();
+    assert!(kept.len() > torn.len() / 2 && kept[..kept.len() - 50] == torn[..kept.len() - 50]);
+    let again = cosim_output(&["repair", out.to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&again.stdout).contains("complete already"));
+    // The kernel dropped the lock with the process: the next run takes the file, and removes
+    // what the killed one could not.
+    assert!(cosim_output(&run_args("string", &out, &["time.t_end=0.01"]))
+        .status
+        .success());
+    assert_eq!(run_leftovers(pid), Vec::<String>::new());
+}

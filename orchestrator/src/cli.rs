@@ -83,6 +83,13 @@ pub enum Cmd {
         #[arg(long, short)]
         quiet: bool,
     },
+    /// End the log a run left unfinished (killed with SIGKILL, the machine went down): cut it
+    /// back to its last complete chunk and give it a valid end, for readers that need one.
+    /// Refuses a log a live run is writing, and a damaged one.
+    Repair {
+        /// The MCAP log.
+        log: PathBuf,
+    },
     /// Measure solver speed.
     Bench {
         #[command(subcommand)]

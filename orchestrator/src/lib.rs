@@ -47,6 +47,7 @@ pub use coupling::scheme::{Coupler, Participants, StepRecord};
 pub use error::{Error, Failure, BAD_INPUT, FAILED};
 pub use exchange::NodeLink;
 pub use launcher::Backend;
+pub use log::{repair, Repaired};
 pub use participant::{InProcess, Participant};
 pub use replay::{replay, Replay, ReplayOptions, Role};
 pub use report::{CouplingSummary, FluidSummary, MembraneSummary, Summary};

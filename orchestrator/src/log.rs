@@ -124,18 +124,23 @@ fn open_owned(path: &Path) -> Result<File, Error> {
         // A device (/dev/null, /dev/full) or a pipe: nothing to own or empty.
         return Ok(file);
     }
-    match file.try_lock() {
-        Ok(()) => {}
-        Err(std::fs::TryLockError::WouldBlock) => {
-            return Err(Error::io(format!(
-                "{name}: another run is writing this log (it holds the file's lock); wait for it to end, or give this run another --out"
-            )))
-        }
-        Err(std::fs::TryLockError::Error(e)) => return Err(Error::io(format!("{name}: cannot lock: {e}"))),
-    }
+    lock(&file, path, "wait for it to end, or give this run another --out")?;
     file.set_len(0)
         .map_err(|e| Error::io(format!("{name}: cannot empty: {e}")))?;
     Ok(file)
+}
+
+/// Lock `file` (at `path`) for this process, or say that a live run is writing it (and
+/// `what_then`: what the user can do).
+fn lock(file: &File, path: &Path, what_then: &str) -> Result<(), Error> {
+    let name = path.display();
+    match file.try_lock() {
+        Ok(()) => Ok(()),
+        Err(std::fs::TryLockError::WouldBlock) => Err(Error::io(format!(
+            "{name}: another run is writing this log (it holds the file's lock); {what_then}"
+        ))),
+        Err(std::fs::TryLockError::Error(e)) => Err(Error::io(format!("{name}: cannot lock: {e}"))),
+    }
 }
 
 impl McapLog {
@@ -298,35 +303,77 @@ impl McapLog {
     }
 }
 
-/// Cut a torn log back to its last complete record and give it a data end, a footer and the
-/// closing magic, so every standard reader reads it; `Some(false)` if there was no room for
-/// the end (the cut log still streams), `None` for a file that is not a regular one.
+/// Cut the log of a run that stopped writing back to its last complete record and give it an
+/// end; `Some(false)` if there was no room for the end (the cut log still streams), `None` for
+/// a file that is not a regular one.
 fn end_torn(file: &File) -> io::Result<Option<bool>> {
     if !file.metadata()?.is_file() {
         return Ok(None);
     }
-    // From the start: the writer's handle shares this one's file offset.
+    let bytes = read_all(file)?;
+    // Torn inside the opening magic: nothing to keep.
+    let keep = crate::logread::check(&bytes).map_or(0, |e| e.data_end);
+    end_at(file, &bytes, keep).map(Some)
+}
+
+/// The whole of `file`, from the start (a writer's handle may share its file offset).
+fn read_all(file: &File) -> io::Result<Vec<u8>> {
     let mut bytes = vec![0; file.metadata()?.len() as usize];
     file.read_exact_at(&mut bytes, 0)?;
-    let magic = mcap::MAGIC.len();
-    let keep = match crate::logread::check(&bytes) {
-        Ok(extent) => extent.data_end,
-        // Torn inside the opening magic: nothing to keep.
-        Err(_) => 0,
-    };
+    Ok(bytes)
+}
+
+/// Cut the log `file` (holding `bytes`) to its first `keep` bytes and give it a data end, a
+/// footer and the closing magic, so every standard reader reads it; false if there was no
+/// room for the end (then it is left cut, which still streams).
+fn end_at(file: &File, bytes: &[u8], keep: usize) -> io::Result<bool> {
     file.set_len(keep as u64)?;
-    let mut end = Vec::new();
-    if keep < magic {
-        end.extend_from_slice(mcap::MAGIC);
-        bytes.truncate(0);
-        bytes.extend_from_slice(mcap::MAGIC);
-    } else {
-        bytes.truncate(keep);
-    }
-    end.extend(data_end_and_footer(crc32fast::hash(&bytes)));
+    let (start, kept) = match keep < mcap::MAGIC.len() {
+        true => (mcap::MAGIC.to_vec(), mcap::MAGIC),
+        false => (Vec::new(), &bytes[..keep]),
+    };
+    let end = [start, data_end_and_footer(crc32fast::hash(kept))].concat();
     match file.write_all_at(&end, keep as u64).and_then(|()| file.sync_data()) {
-        Ok(()) => Ok(Some(true)),
-        Err(_) => file.set_len(keep as u64).map(|()| Some(false)),
+        Ok(()) => Ok(true),
+        Err(_) => file.set_len(keep as u64).map(|()| false),
+    }
+}
+
+/// What [`repair`] did to a log.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Repaired {
+    /// It was finished already: left as it was.
+    Finished,
+    /// Cut back to its last complete record, `kept` of its bytes, and ended.
+    Ended { kept: usize, cut: usize },
+}
+
+/// End the log at `path` that a run left unfinished (killed with SIGKILL, the machine went
+/// down): cut it back to its last complete record and give it a valid end, so readers that
+/// need one (Python's `mcap` stops at a torn chunk) read it. A log a live run is writing is
+/// refused (its lock), and so is a damaged one (cutting it would lose more than a torn end).
+pub fn repair(path: &Path) -> Result<Repaired, Error> {
+    let name = path.display();
+    let file = OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open(path)
+        .map_err(|e| Error::bad_input(format!("{name}: cannot open: {e}")))?;
+    lock(&file, path, "it ends its log itself")?;
+    let bytes = read_all(&file).map_err(|e| Error::io(format!("{name}: cannot read: {e}")))?;
+    let extent = crate::logread::check(&bytes).map_err(|d| Error::bad_input(format!("{name}: {d}; not repaired")))?;
+    if extent.finished {
+        return Ok(Repaired::Finished);
+    }
+    match end_at(&file, &bytes, extent.data_end) {
+        Ok(true) => Ok(Repaired::Ended {
+            kept: extent.data_end,
+            cut: bytes.len() - extent.data_end,
+        }),
+        Ok(false) => Err(Error::io(format!(
+            "{name}: no space left to end the log (it is cut back to its last complete record)"
+        ))),
+        Err(e) => Err(Error::io(format!("{name}: cannot repair: {e}"))),
     }
 }
 

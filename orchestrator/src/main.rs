@@ -68,6 +68,13 @@ fn dispatch(command: Cmd) -> Result<ExitCode, Error> {
             };
             println!("{}", cosim::replay(&log, &options)?);
         }
+        Cmd::Repair { log } => match cosim::repair(&log)? {
+            cosim::Repaired::Finished => println!("{}: complete already, left as it was", log.display()),
+            cosim::Repaired::Ended { kept, cut } => println!(
+                "{}: ended after its last complete record ({kept} bytes kept, {cut} cut)",
+                log.display()
+            ),
+        },
         Cmd::Bench { what } => bench(what)?,
         Cmd::Node {
             role,
