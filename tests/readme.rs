@@ -21,7 +21,7 @@ fn shortened(cmd: &str) -> Option<String> {
         ["cosim", "bench", "coupling", ..] => "--t-end 0.02",
         ["cosim", "bench", "pump", ..] => "--t-end 0.1",
         ["cosim", "bench", "droplet"] => "",
-        ["cosim", "scenes" | "validate" | "render" | "replay", ..] => "",
+        ["cosim", "scenes" | "validate" | "render" | "replay" | "repair", ..] => "",
         [exe, ..] if exe.ends_with("/ppe_bound") => "",
         _ => return None,
     };

@@ -296,7 +296,7 @@ impl McapLog {
         let state = match end_torn(&owned.file) {
             Ok(Some(true)) => "it is readable up to its last complete chunk, with a valid end".to_string(),
             Ok(Some(false)) => "it is readable up to its last complete chunk (no space left for its end)".to_string(),
-            Ok(None) => "it is not a regular file: nothing to repair".to_string(),
+            Ok(None) => "it is a device, not a file: nothing of it is kept".to_string(),
             Err(e) => format!("it could not be repaired: {e}"),
         };
         Error::io(format!("{name}: {cause}; {state}"))
