@@ -272,12 +272,23 @@ impl McapLog {
         written.map_err(|e| self.stop(format!("writing {topic}: {e}")))
     }
 
-    /// Write the summary and footer.
+    /// Write the summary and footer, and have the file on disk before the run reports done.
     pub fn finish(mut self) -> Result<(), Error> {
         match self.writer.as_mut().map(|w| w.finish()) {
             Some(Err(e)) => Err(self.stop(format!("closing the log: {e}"))),
-            _ => Ok(()),
+            Some(Ok(_)) => self.sync(),
+            None => Ok(()),
         }
+    }
+
+    /// Push the file to the disk (a regular one: a device has nothing to keep).
+    fn sync(&self) -> Result<(), Error> {
+        let Some(o) = self.owned.as_ref().filter(|o| o.file.metadata().is_ok_and(|m| m.is_file())) else {
+            return Ok(());
+        };
+        o.file
+            .sync_data()
+            .map_err(|e| Error::io(format!("{}: writing the log to disk: {e}", o.path.display())))
     }
 
     /// After a write error: write nothing more, leave the file readable, and say what failed
