@@ -189,8 +189,9 @@ impl<'a> Run<'a> {
             let clock = Clock::new(self.scene, step);
             if let Err(e) = self.step(&clock, log) {
                 if log.failed() {
-                    // The nodes are well: let them end as at the end of a run.
-                    let _ = self.finish_nodes(done);
+                    // The nodes are well and took the step (its logging failed): let them
+                    // end as at the end of a run.
+                    let _ = self.finish_nodes(step);
                 }
                 return Err(e);
             }
