@@ -100,11 +100,12 @@ pub fn render(input: &Path, out: &Path, req: &Request) -> Result<Picture, Error>
     if let Some(t) = req.times.iter().find(|t| !t.is_finite()) {
         return Err(bad(format!("time {t} is not a number")));
     }
-    let bytes = std::fs::read(input).map_err(|e| bad(format!("cannot read: {e}")))?;
+    let file = crate::logread::LogFile::open(input)?;
+    let bytes = file.bytes();
 
     // Pass 1: when each message was logged.
     let (mut cloud_times, mut membrane_times) = (Vec::new(), Vec::new());
-    let stopped_early = each_message(&bytes, |topic, t, _| {
+    let stopped_early = each_message(bytes, |topic, t, _| {
         match topic {
             Topic::Particles => cloud_times.push(t),
             Topic::Membrane => membrane_times.push(t),
@@ -143,7 +144,7 @@ pub fn render(input: &Path, out: &Path, req: &Request) -> Result<Picture, Error>
     let mut states: HashMap<usize, MembraneStateMsg> = HashMap::new();
     let mut paths: BTreeMap<u32, Vec<(f64, f64, f64)>> = BTreeMap::new();
     let mut counts = (0, 0);
-    each_message(&bytes, |topic, t, data| {
+    each_message(bytes, |topic, t, data| {
         match topic {
             Topic::Particles => {
                 let i = counts.0;
