@@ -24,7 +24,7 @@ fn a_misbehaving_outside_node_is_named_with_its_fault_and_leaves_nothing_behind(
     for (mode, timeout, says) in [
         ("wrong-size", "30", "the membrane node's state has the wrong length"),
         ("wrong-step", "30", "the membrane node sent State (step 3) where the state of step 2 was due"),
-        ("no-hello", "2", "the membrane node did not connect: timed out after 2.0 s"),
+        ("no-hello", "2", "showed no sign of life for 2.0 s while it owed its connection"),
         ("raises", "30", "the membrane node failed at step 2: RuntimeError: the membrane tore at x = 0.5"),
         ("hangs", "1", "showed no sign of life for 1."),
         ("old-protocol", "30", "the membrane node speaks protocol 2 but cosim speaks 3"),

@@ -128,6 +128,8 @@ fn log_reads(python: &Path, script: &Path, log: &Path) -> Option<bool> {
 
 struct Outcome {
     code: String,
+    /// cosim's last line on stderr.
+    said: String,
     seconds: f64,
     reads: Option<bool>,
     left: usize,
@@ -140,9 +142,11 @@ fn trial(cosim: &Path, fault: Fault, delay: Duration, out: &Path, py: (&Path, &P
     for s in fault.sets() {
         cmd.args(["--set", s]);
     }
-    let mut run = cmd.process_group(0).stderr(Stdio::null()).env("IOX2_LOG_LEVEL", "Error").spawn().expect("cosim starts");
+    let mut run = cmd.process_group(0).stderr(Stdio::piped()).env("IOX2_LOG_LEVEL", "Error").spawn().expect("cosim starts");
     std::thread::sleep(delay);
     let at = fault.apply(&run);
+    let mut said = String::new();
+    let _ = std::io::Read::read_to_string(run.stderr.as_mut().expect("piped"), &mut said);
     let status = run.wait().expect("cosim ends");
     let seconds = at.elapsed().as_secs_f64();
     if matches!(fault, Fault::KillCosim) {
@@ -157,7 +161,8 @@ fn trial(cosim: &Path, fault: Fault, delay: Duration, out: &Path, py: (&Path, &P
         _ => "?".into(),
     };
     let left = residue(run.id()).len();
-    Outcome { code, seconds, reads: log_reads(py.0, py.1, out), left }
+    let said = said.lines().last().unwrap_or("").to_string();
+    Outcome { code, said, seconds, reads: log_reads(py.0, py.1, out), left }
 }
 
 fn row(fault: Fault, outcomes: &[Outcome]) -> String {
@@ -181,6 +186,11 @@ fn row(fault: Fault, outcomes: &[Outcome]) -> String {
         if unread { "not read".to_string() } else { format!("{reads} of {}", outcomes.len()) },
         outcomes.len()
     )
+}
+
+/// A message with its numbers taken out, to tell kinds of messages apart.
+fn shape(message: &str) -> String {
+    message.chars().filter(|c| !c.is_ascii_digit()).collect()
 }
 
 fn main() {
@@ -211,6 +221,7 @@ fn main() {
         Fault::PauseGroup,
         Fault::KillCosim,
     ];
+    let mut messages = Vec::new();
     for fault in faults {
         let outcomes: Vec<Outcome> = (0..trials)
             .map(|i| {
@@ -220,6 +231,13 @@ fn main() {
             })
             .collect();
         println!("{}", row(fault, &outcomes));
+        messages.extend(outcomes.into_iter().map(|o| (fault.name(), o.said)).filter(|(_, m)| !m.is_empty()));
+    }
+    println!("\nWhat cosim said, one line per fault and message:\n");
+    let mut seen = std::collections::BTreeSet::new();
+    messages.retain(|(fault, said)| seen.insert((fault.clone(), shape(said))));
+    for (fault, said) in messages {
+        println!("- {fault}: `{said}`");
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -44,10 +44,13 @@ impl NodeLink {
             scratch,
         };
         let role = link.process.role.clone();
-        let proc_ = &mut link.process;
-        link.end.wait_for_peer(timeout, || proc_.check()).map_err(|e| {
+        let mut watch = Watch::new(&mut link.process, timeout, "its connection");
+        let connected = link.end.wait_for_peer(Duration::MAX, || watch.check());
+        let silent = watch.silent;
+        connected.map_err(|e| {
             let message = format!("the {role} node did not connect: {e}");
             match e {
+                TransportError::PeerGone(m) if silent => Error::timeout(m),
                 TransportError::Timeout(_) => Error::timeout(message),
                 TransportError::PeerGone(_) => Error::node_died(message),
                 TransportError::Ipc(_) => Error::ipc(message),
@@ -83,27 +86,12 @@ impl NodeLink {
     /// Receive one reply; a `Reply::Error` becomes an error carrying the node's message.
     pub fn receive(&mut self, what: &str) -> Result<ReplySample, Error> {
         let role = self.process.role.clone();
-        let mut liveness = Liveness::new(self.process.pid(), self.timeout);
-        let mut silent = false;
-        let proc_ = &mut self.process;
         let start = Instant::now();
-        let check = || {
-            if crate::stop::urgent() {
-                return Err(format!("stopped at once by a second signal while waiting for {what}"));
-            }
-            proc_.check()?;
-            liveness.check().map_err(|s| {
-                silent = true;
-                format!(
-                    "the {role} node (pid {}) showed no sign of life for {:.1} s while it owed {what}: {}",
-                    proc_.pid(),
-                    s.seconds,
-                    s.state
-                )
-            })
-        };
+        let mut watch = Watch::new(&mut self.process, self.timeout, what);
         // No bound on the answer itself: a slow step is no fault, a silent node is.
-        let sample = self.end.receive(Duration::MAX, check).map_err(|e| match e {
+        let received = self.end.receive(Duration::MAX, || watch.check());
+        let silent = watch.silent;
+        let sample = received.map_err(|e| match e {
             TransportError::Timeout(s) => Error::timeout(format!("the {role} node did not answer in {s:.1} s ({what})")),
             TransportError::PeerGone(m) if crate::stop::urgent() => interrupted(m),
             TransportError::PeerGone(m) if silent => Error::timeout(m),
@@ -228,6 +216,46 @@ impl crate::Participant for NodeLink {
         let loaded = sent.and_then(|()| self.keep_state(step));
         let _ = std::fs::remove_file(&self.scratch);
         loaded
+    }
+}
+
+/// What a wait on a node checks between slices: a second signal, the process's death, and
+/// its signs of life while it owes `what`.
+struct Watch<'a> {
+    process: &'a mut NodeProcess,
+    liveness: Liveness,
+    what: &'a str,
+    /// The wait ended because the node showed no sign of life.
+    silent: bool,
+}
+
+impl<'a> Watch<'a> {
+    fn new(process: &'a mut NodeProcess, timeout: Duration, what: &'a str) -> Self {
+        let liveness = Liveness::new(process.pid(), timeout);
+        Self {
+            process,
+            liveness,
+            what,
+            silent: false,
+        }
+    }
+
+    fn check(&mut self) -> Result<(), String> {
+        if crate::stop::urgent() {
+            return Err(format!("stopped at once by a second signal while waiting for {}", self.what));
+        }
+        self.process.check()?;
+        self.liveness.check().map_err(|s| {
+            self.silent = true;
+            format!(
+                "the {} node (pid {}) showed no sign of life for {:.1} s while it owed {}: {}",
+                self.process.role,
+                self.process.pid(),
+                s.seconds,
+                self.what,
+                s.state
+            )
+        })
     }
 }
 

@@ -324,8 +324,8 @@ impl OutputSection {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RunSection {
-    /// Seconds a node may take to start, or show no sign of life (no CPU time used) while it
-    /// owes an answer. Default 30.
+    /// Seconds a node may show no sign of life (no CPU time used) while it owes its
+    /// connection or an answer. Default 30.
     pub timeout: f64,
     /// How long, in microseconds, a wait spins before it blocks on an event. Default 50.
     pub spin_us: u64,
