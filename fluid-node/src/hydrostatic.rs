@@ -68,7 +68,21 @@ impl HydrostaticLiquid {
             t: 0.0,
         };
         me.liquid.loads(&me.x, &eta0, &mut me.f_p);
+        me.check_finite()?;
         Ok(me)
+    }
+
+    /// Err naming the step and the node where the pressure is not finite (a density or a
+    /// gravity that overflows with the membrane's height).
+    fn check_finite(&self) -> Result<(), String> {
+        match self.f_p.iter().position(|f| !f.is_finite()) {
+            Some(i) => Err(format!(
+                "step {}: the hydrostatic pressure f_p is not finite at membrane node {i} ({}): fluid.rho times \
+                 fluid.gravity times the membrane's height is beyond floating-point range",
+                self.step, self.f_p[i]
+            )),
+            None => Ok(()),
+        }
     }
 
     /// The payload of its hello: no particles.
@@ -114,7 +128,7 @@ impl Stepper for HydrostaticLiquid {
         }
         self.liquid.loads(&self.x, &input[..n], &mut self.f_p);
         (self.step, self.t) = (cmd.step, cmd.t + cmd.dt);
-        Ok(())
+        self.check_finite()
     }
 
     fn state_len(&self, flags: u32) -> usize {

@@ -4,7 +4,7 @@
 
 use crate::boundary::InterfaceSpec;
 use crate::particles::Particles;
-use crate::solver::{build_coupled, FluidSolver, FluidState};
+use crate::solver::{build_coupled, FluidError, FluidSolver, FluidState};
 use crate::StepDiagnostics;
 use schemas::node_loop::{send_state, serve, NodeSetup, Stepper};
 use schemas::services::{orphan_check, NodeArgs, NodeEnd};
@@ -100,6 +100,48 @@ impl FluidNode {
     }
 }
 
+impl FluidNode {
+    /// Err naming the step and the first value of the state that is not finite: a particle's
+    /// position, velocity or pressure, a load, a valve's angle or a diagnostic. The solver
+    /// checks positions and velocities in each sub-step; this checks all it reports.
+    fn check_finite(&self) -> Result<(), FluidError> {
+        let (s, step) = (&*self.solver, self.solver.steps());
+        let p = s.particles();
+        let finite = |v: [f64; 2]| v[0].is_finite() && v[1].is_finite();
+        let particle = (0..p.len()).find_map(|i| match () {
+            _ if !finite(p.position[i]) => Some((i, "position")),
+            _ if !finite(p.velocity[i]) => Some((i, "velocity")),
+            _ if !p.pressure[i].is_finite() => Some((i, "pressure")),
+            _ => None,
+        });
+        if let Some((index, quantity)) = particle {
+            let (id, kind) = (p.id[index], p.kind[index]);
+            return Err(FluidError::NonFinite { step, index, id, kind, quantity });
+        }
+        let (f_p, f_v) = s.loads();
+        for (quantity, loads) in [("f_p", f_p), ("f_v", f_v)] {
+            if let Some(node) = loads.iter().position(|v| !v.is_finite()) {
+                return Err(FluidError::NonFiniteLoad { step, quantity, node, value: loads[node] });
+            }
+        }
+        let d = &self.last;
+        let mut scalars = vec![
+            ("kinetic energy", d.kinetic_energy),
+            ("fluid area", d.fluid_area),
+            ("flux", d.flux),
+            ("mean x-velocity", d.mean_vx),
+            ("largest speed", d.max_speed),
+            ("Courant number", d.courant),
+            ("pressure-solve residual", d.ppe_residual),
+        ];
+        scalars.extend(s.valve_angles().into_iter().map(|a| ("valve angle", a)));
+        match scalars.into_iter().find(|(_, v)| !v.is_finite()) {
+            Some((quantity, value)) => Err(FluidError::NonFiniteScalar { step, quantity, value }),
+            None => Ok(()),
+        }
+    }
+}
+
 fn start(args: &NodeArgs) -> Result<(), String> {
     let NodeSetup {
         scene,
@@ -177,7 +219,7 @@ impl Stepper for FluidNode {
             self.solver.set_interface(eta, eta_t).map_err(|e| e.to_string())?;
         }
         self.last = self.solver.step(cmd.dt).map_err(|e| e.to_string())?;
-        Ok(())
+        self.check_finite().map_err(|e| e.to_string())
     }
 
     fn state_len(&self, flags: u32) -> usize {

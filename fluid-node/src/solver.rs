@@ -22,6 +22,19 @@ pub enum FluidError {
         kind: Kind,
         quantity: &'static str,
     },
+    #[error("step {step}: the fluid's load {quantity} on the membrane is not finite at membrane node {node} ({value})")]
+    NonFiniteLoad {
+        step: u64,
+        quantity: &'static str,
+        node: usize,
+        value: f64,
+    },
+    #[error("step {step}: the fluid's {quantity} is not finite ({value})")]
+    NonFiniteScalar {
+        step: u64,
+        quantity: &'static str,
+        value: f64,
+    },
     #[error(
         "step {step}: the pressure solve (preconditioned CG) did not converge in {iterations} iterations: relative residual \
          {residual:e} > fluid.tolerance = {tolerance:e} ({unknowns} unknowns)"

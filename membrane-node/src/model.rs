@@ -5,7 +5,7 @@
 use crate::dmf_descent::DescentOptions;
 use crate::dmf_surface::{DmfSurface, SurfaceParams};
 use crate::mesh::Mesh;
-use crate::solver::{Boundary, History, MembraneParams, MembraneSolver, StepReport};
+use crate::solver::{Boundary, History, MembraneParams, MembraneSolver, SolverError, StepReport};
 use schemas::formula::Formula;
 use schemas::scene::{
     angle_args, membrane_args, sample_membrane, BoundaryKind, Scene, ANGLE_FORMULA_VARS, MEMBRANE_FORMULA_VARS,
@@ -118,6 +118,12 @@ impl Membrane {
             last: StepReport::default(),
         };
         me.volume0 = me.volume();
+        me.check_finite().map_err(|e| {
+            format!(
+                "{e}: the start the scene gives (membrane.sigma, membrane.gamma, membrane.eta0, membrane.eta_t0, \
+                 time.dt) is beyond floating-point range"
+            )
+        })?;
         Ok(me)
     }
 
@@ -213,7 +219,28 @@ impl Membrane {
         }
         let report = self.solver.step(&self.load).map_err(|e| e.to_string())?;
         self.last = report;
+        self.check_finite().map_err(|e| e.to_string())?;
         Ok(report)
+    }
+
+    /// Err naming the step and the first quantity of the state that is not finite: each
+    /// solver checks what it iterates on, this checks everything the state reports.
+    pub fn check_finite(&self) -> Result<(), SolverError> {
+        let (step, all) = (self.step_index(), 0..self.nodes());
+        self.mesh.check_finite(step, "eta", self.eta(), all.clone())?;
+        let mut eta_t = vec![0.0; self.nodes()];
+        self.eta_t(&mut eta_t);
+        self.mesh.check_finite(step, "eta_t", &eta_t, all)?;
+        let scalars = [
+            ("energy", self.energy()),
+            ("volume", self.volume()),
+            ("volume multiplier lambda", self.last.lambda),
+            ("residual", self.last.residual),
+        ];
+        match scalars.into_iter().find(|(_, v)| !v.is_finite()) {
+            Some((quantity, value)) => Err(SolverError::NonFiniteScalar { step, quantity, value }),
+            None => Ok(()),
+        }
     }
 
     /// The state as the wire carries it ([`layout::membrane_out_len`] values).

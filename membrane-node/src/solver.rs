@@ -49,6 +49,12 @@ pub enum SolverError {
         x: f64,
         quantity: &'static str,
     },
+    #[error("step {step}: the membrane's {quantity} is not finite ({value})")]
+    NonFiniteScalar {
+        step: u64,
+        quantity: &'static str,
+        value: f64,
+    },
     #[error("step {step}: {solver} did not converge in {iterations} iterations (residual {residual:e} > tolerance {tolerance:e})")]
     NotConverged {
         step: u64,

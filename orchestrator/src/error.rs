@@ -53,6 +53,10 @@ pub enum Error {
     /// A node answered out of protocol: the wrong reply, length or version.
     #[error("{0}")]
     Protocol(Failure),
+    /// A node's state holds a value that is not finite (NaN, inf): the message names the
+    /// node, the step, the quantity and where. Nothing non-finite is logged or coupled.
+    #[error("{0}")]
+    NonFinite(Failure),
     /// The coupling is unstable: the instability watch stopped it, or a load is not finite.
     #[error("{0}")]
     Unstable(Failure),
@@ -141,6 +145,7 @@ failure_kinds! {
     timeout => Timeout,
     protocol => Protocol,
     unstable => Unstable,
+    non_finite => NonFinite,
     ipc => Ipc,
     io => Io,
 }

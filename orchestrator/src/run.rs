@@ -278,7 +278,6 @@ impl<'a> Run<'a> {
             log_loads(log, topics::FLUID_LOADS, c.t1, c.step, &m.x, self.coupler.used_loads())?;
             log_loads(log, topics::FLUID_RETURNED, c.t1, c.step, &m.x, f.loads())?;
         }
-        check_finite(c.step, self.coupler.used_loads(), m.n)?;
         if every_step {
             self.watch(c.step, rec, energy)?;
         }
@@ -341,13 +340,17 @@ impl<'a> Run<'a> {
     }
 }
 
-/// Err naming the first load of `loads` = [f_p, f_v] (at `n` nodes) that is not finite.
-fn check_finite(step: u64, loads: &[f64], n: usize) -> Result<(), Error> {
+/// Err naming the first load of `loads` = [f_p, f_v] (at `n` nodes) that is not finite: the
+/// fluid's loads are checked as they arrive, these are the coupling's own (relaxed,
+/// quasi-Newton) values, checked before the membrane is given them.
+fn check_finite(step: u64, iteration: u32, loads: &[f64], n: usize) -> Result<(), Error> {
     match loads.iter().position(|x| !x.is_finite()) {
         Some(i) => {
-            let (q, i) = if i < n { ("f_p", i) } else { ("f_v", i - n) };
+            let (q, node) = if i < n { ("f_p", i) } else { ("f_v", i - n) };
             Err(Error::unstable(format!(
-                "step {step}: the fluid's load {q} is not finite at membrane node {i}"
+                "step {step}: the coupling's load {q} (iteration {iteration}) is not finite at membrane node {node} \
+                 (the value is {})",
+                loads[i]
             )))
         }
         None => Ok(()),
@@ -365,6 +368,7 @@ struct Pair<'a> {
 
 impl Participants for Pair<'_> {
     fn membrane(&mut self, iteration: u32, loads: &[f64], boundary: &mut [f64]) -> Result<(), Error> {
+        check_finite(self.cmd.step, iteration, loads, self.m.n)?;
         self.m.advance(self.cmd, iteration, loads, self.stats)?;
         boundary.copy_from_slice(self.m.boundary());
         Ok(())

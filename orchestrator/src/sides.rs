@@ -9,7 +9,8 @@ use crate::Error;
 use schemas::particle::Kind;
 use schemas::scene::Scene;
 use schemas::topics::{self, Diagnostics, DropletState, FluidDiagnostics, FluidLoads, FluxPeriod, MembraneState};
-use schemas::wire::{layout, Command};
+use schemas::wire::layout::{self, NonFinite};
+use schemas::wire::Command;
 
 /// The membrane, as the run loop sees it.
 pub struct MembraneSide {
@@ -80,13 +81,20 @@ impl MembraneSide {
     /// Run (or repeat, `iteration` > 0) the step of `cmd` with `loads` = [f_p, f_v].
     pub fn advance(&mut self, cmd: Command, iteration: u32, loads: &[f64], stats: &mut Stats) -> Result<(), Error> {
         self.p.advance(cmd.with_iteration(iteration), loads)?;
-        let own = self.view()?.scalars.solve_seconds;
+        let own = self.checked_view(cmd.step)?.scalars.solve_seconds;
         stats.record_exchange(self.p.last_wait(), own, true);
         Ok(())
     }
 
     pub fn view(&self) -> Result<layout::MembraneStateView<'_>, Error> {
         membrane_view(self.p.state(), self.n)
+    }
+
+    /// The last state, refused if any value in it is not finite (it is step `step`'s).
+    fn checked_view(&self, step: u64) -> Result<layout::MembraneStateView<'_>, Error> {
+        let view = self.view()?;
+        refuse_non_finite(&*self.p, step, view.non_finite())?;
+        Ok(view)
     }
 
     /// A droplet's shape as last measured.
@@ -109,6 +117,7 @@ impl MembraneSide {
         stats: &mut Stats,
         log_now: bool,
     ) -> Result<(), Error> {
+        self.checked_view(step)?;
         let s = membrane_view(self.p.state(), self.n)?;
         stats.record_membrane(&s, step);
         if log_now {
@@ -198,13 +207,20 @@ impl FluidSide {
     /// Run (or repeat, `iteration` > 0) the step of `cmd` with the membrane's `boundary`.
     pub fn advance(&mut self, cmd: Command, iteration: u32, boundary: &[f64], stats: &mut Stats) -> Result<(), Error> {
         self.p.advance(cmd.with_iteration(iteration), boundary)?;
-        let own = self.view()?.scalars.seconds_step;
+        let own = self.checked_view(cmd.step)?.scalars.seconds_step;
         stats.record_exchange(self.p.last_wait(), own, false);
         Ok(())
     }
 
     pub fn view(&self) -> Result<layout::FluidStateView<'_>, Error> {
         fluid_view(self.p.state(), self.n, self.valves, self.particles)
+    }
+
+    /// The last state, refused if any value in it is not finite (it is step `step`'s).
+    fn checked_view(&self, step: u64) -> Result<layout::FluidStateView<'_>, Error> {
+        let view = self.view()?;
+        refuse_non_finite(&*self.p, step, view.non_finite())?;
+        Ok(view)
     }
 
     /// Per completed forcing period: (flux through the section, mean x-velocity).
@@ -228,6 +244,7 @@ impl FluidSide {
         stats: &mut Stats,
         log_now: bool,
     ) -> Result<(), Error> {
+        self.checked_view(step)?;
         if self.particles == 0 {
             return Ok(());
         }
@@ -282,6 +299,28 @@ impl FluidSide {
         }
         Ok(())
     }
+}
+
+/// Err naming the participant, the step, the quantity and where, if its state held a value
+/// that is not finite.
+fn refuse_non_finite(p: &dyn Participant, step: u64, found: Option<NonFinite>) -> Result<(), Error> {
+    let Some(bad) = found else {
+        return Ok(());
+    };
+    let at = match (bad.quantity, bad.index) {
+        (_, None) => String::new(),
+        ("eta" | "eta_t", Some(i)) => format!(" at node {i}"),
+        ("f_p" | "f_v", Some(i)) => format!(" at membrane node {i}"),
+        ("valve angle", Some(i)) => format!(" of valve {i}"),
+        (_, Some(i)) => format!(" at particle {i}"),
+    };
+    Err(Error::non_finite(format!(
+        "the {} node ({}) sent a non-finite {}{at} in step {step} (the value is {})",
+        p.role(),
+        p.solver(),
+        bad.quantity,
+        bad.value
+    )))
 }
 
 fn membrane_view(state: &[f64], n: usize) -> Result<layout::MembraneStateView<'_>, Error> {

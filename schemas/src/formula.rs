@@ -102,18 +102,19 @@ impl Formula {
         };
         if v.is_finite() {
             Ok(v)
+        } else if self.slots.is_empty() {
+            Err(format!("formula `{}` evaluates to {v}", self.source))
         } else {
-            Err(format!(
-                "formula `{}` evaluates to {v} at {}",
-                self.source,
-                describe(args)
-            ))
+            Err(format!("formula `{}` evaluates to {v} at {}", self.source, self.describe(args)))
         }
     }
-}
 
-fn describe(args: &[f64]) -> String {
-    args.iter().map(|a| format!("{a}")).collect::<Vec<_>>().join(", ")
+    /// The variables the formula reads, with their values: `x = 0.5, t = 0`.
+    fn describe(&self, args: &[f64]) -> String {
+        let names = self.expr.var_names();
+        let at: Vec<String> = names.iter().zip(&self.slots).map(|(n, &s)| format!("{n} = {}", args[s])).collect();
+        at.join(", ")
+    }
 }
 
 #[cfg(test)]
@@ -133,9 +134,14 @@ mod tests {
     }
 
     #[test]
-    fn nan_result_is_an_error() {
-        let f = Formula::compile("sqrt(x)", &["x"]).unwrap();
-        assert!(f.eval(&[-1.0]).is_err());
+    fn nan_result_is_an_error_naming_the_variables_it_read() {
+        let f = Formula::compile("sqrt(x)", &["t", "x", "L"]).unwrap();
+        let e = f.eval(&[3.0, -1.0, 2.0]).unwrap_err();
+        assert_eq!(e, "formula `sqrt(x)` evaluates to NaN at x = -1");
+        let f = Formula::compile("exp(1000*x*t)", &["t", "x"]).unwrap();
+        assert_eq!(f.eval(&[2.0, 1.0]).unwrap_err(), "formula `exp(1000*x*t)` evaluates to inf at t = 2, x = 1");
+        let e = Formula::compile("1e200*1e200", &["x"]).unwrap().eval(&[0.0]).unwrap_err();
+        assert_eq!(e, "formula `1e200*1e200` evaluates to inf");
     }
 
     #[test]

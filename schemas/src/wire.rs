@@ -188,6 +188,11 @@ macro_rules! wire_scalars {
             /// Values on the wire.
             pub const LEN: usize = Self::NAMES.len();
 
+            /// (name, value) of every field, in wire order.
+            pub fn named(&self) -> [(&'static str, f64); Self::LEN] {
+                [$((stringify!($field), self.$field)),*]
+            }
+
             /// Write the fields, in declaration order, to `out[..LEN]`. Panics if `out` is shorter.
             pub fn write_to(&self, out: &mut [f64]) {
                 out[..Self::LEN].copy_from_slice(&[$(self.$field),*]);
@@ -257,6 +262,43 @@ pub mod layout {
                 scalars: MembraneScalars::read_from(scalars),
             })
         }
+
+        /// The first value that is not finite (eta, eta_t, then the scalars), if any: a node in
+        /// any language can send NaN, and nothing non-finite may be logged or coupled.
+        pub fn non_finite(&self) -> Option<NonFinite> {
+            first_non_finite([("eta", self.eta), ("eta_t", self.eta_t)], self.scalars.named())
+        }
+    }
+
+    /// The first value of a state that is not finite: which quantity, at which entry (a
+    /// membrane node, a particle, a valve; `None` for a scalar), and the value itself.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct NonFinite {
+        pub quantity: &'static str,
+        pub index: Option<usize>,
+        pub value: f64,
+    }
+
+    /// The first non-finite entry among named arrays, then named scalars.
+    fn first_non_finite<'v>(
+        arrays: impl IntoIterator<Item = (&'static str, &'v [f64])>,
+        scalars: impl IntoIterator<Item = (&'static str, f64)>,
+    ) -> Option<NonFinite> {
+        let in_arrays = arrays.into_iter().find_map(|(quantity, values)| {
+            let index = values.iter().position(|v| !v.is_finite())?;
+            Some(NonFinite {
+                quantity,
+                index: Some(index),
+                value: values[index],
+            })
+        });
+        in_arrays.or_else(|| {
+            scalars.into_iter().find(|(_, v)| !v.is_finite()).map(|(quantity, value)| NonFinite {
+                quantity,
+                index: None,
+                value,
+            })
+        })
     }
 
     wire_scalars! {
@@ -363,6 +405,14 @@ pub mod layout {
             })
         }
 
+        /// The first value that is not finite (f_p, f_v, the valve angles, the snapshot's
+        /// particle fields, then the scalars), if any.
+        pub fn non_finite(&self) -> Option<NonFinite> {
+            let fields = PARTICLE_FIELDS.iter().filter_map(|&name| Some((name, self.field(name)?)));
+            let arrays = [("f_p", self.f_p), ("f_v", self.f_v), ("valve angle", self.valves)];
+            first_non_finite(arrays.into_iter().chain(fields), self.scalars.named())
+        }
+
         /// One particle field of the snapshot by its name in `PARTICLE_FIELDS`.
         pub fn field(&self, name: &str) -> Option<&'a [f64]> {
             let snap = self.snapshot?;
@@ -393,6 +443,34 @@ pub mod layout {
             );
             assert_eq!(FluidScalars::LEN, 24);
             assert_eq!(std::mem::size_of::<FluidScalars>(), 24 * 8);
+        }
+
+        #[test]
+        fn the_first_non_finite_value_is_named_with_its_entry() {
+            let n = 3;
+            let mut m = vec![1.0; membrane_out_len(n)];
+            assert_eq!(MembraneStateView::parse(&m, n).unwrap().non_finite(), None);
+            m[2 * n + 4] = f64::INFINITY;
+            let bad = MembraneStateView::parse(&m, n).unwrap().non_finite().unwrap();
+            assert_eq!((bad.quantity, bad.index, bad.value), ("energy", None, f64::INFINITY));
+            m[n + 1] = f64::NAN;
+            let bad = MembraneStateView::parse(&m, n).unwrap().non_finite().unwrap();
+            assert_eq!((bad.quantity, bad.index), ("eta_t", Some(1)));
+
+            let (v, k) = (1, 2);
+            let mut f = vec![0.5; fluid_out_len(n, v, Some(k))];
+            assert_eq!(FluidStateView::parse(&f, n, v, k).unwrap().non_finite(), None);
+            f[fluid_out_len(n, v, None) + 3 * k + 1] = f64::NEG_INFINITY;
+            let bad = FluidStateView::parse(&f, n, v, k).unwrap().non_finite().unwrap();
+            assert_eq!((bad.quantity, bad.index), ("vy", Some(1)));
+            f[2 * n + FluidScalars::LEN] = f64::NAN;
+            let bad = FluidStateView::parse(&f, n, v, k).unwrap().non_finite().unwrap();
+            assert_eq!((bad.quantity, bad.index), ("valve angle", Some(0)));
+            f[2 * n + 20] = f64::NAN;
+            f.truncate(fluid_out_len(n, v, None));
+            f[2 * n + FluidScalars::LEN] = 0.0;
+            let bad = FluidStateView::parse(&f, n, v, k).unwrap().non_finite().unwrap();
+            assert_eq!((bad.quantity, bad.index), ("kinetic_energy", None));
         }
 
         #[test]

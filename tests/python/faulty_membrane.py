@@ -7,6 +7,7 @@
     raises        advance raises an exception
     slow          advance takes 5 s
     old-protocol  Hello with protocol version 2
+    nan           a State whose eta_t is NaN at node 3
 
 Otherwise the membrane stays still at eta = 1.
 """
@@ -41,6 +42,8 @@ class Still(Solver):
         if step == 2 and MODE == "slow":
             time.sleep(5)
         state = self.initial_state()
+        if step == 2 and MODE == "nan":
+            state[self.n + 3] = float("nan")
         return state[:-1] if step == 2 and MODE == "wrong-size" else state
 
 
