@@ -408,9 +408,11 @@ impl Scene {
             .parse()
             .map_err(|e: toml::de::Error| check.error("", one_line(&e.to_string())))?;
         for o in overrides {
-            let (key, value) = o
-                .split_once('=')
-                .ok_or_else(|| check.error(o, "an override must look like `section.key=value`".into()))?;
+            let malformed = || check.error(o, "an override must look like `section.key=value`".into());
+            let (key, value) = o.split_once('=').ok_or_else(malformed)?;
+            if key.trim().split('.').any(|part| part.trim().is_empty()) {
+                return Err(malformed());
+            }
             set_dotted(&mut table, key.trim(), parse_value(value.trim())).map_err(|p| check.error(key.trim(), p))?;
         }
         let scene: Scene = Scene::deserialize(toml::Value::Table(table.clone())).map_err(|e| {
@@ -797,69 +799,129 @@ fn parse_value(text: &str) -> toml::Value {
     }
 }
 
+/// Set `key` (`section.key`, and `section.array[i].key` into an array of tables) to `value`.
 fn set_dotted(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<(), String> {
     let mut parts: Vec<&str> = key.split('.').collect();
     let last = parts.pop().filter(|s| !s.is_empty()).ok_or("empty key")?;
     let mut t = table;
     for p in parts {
-        let entry = t
-            .entry(p.to_string())
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        t = entry.as_table_mut().ok_or_else(|| format!("`{p}` is not a section"))?;
+        t = match p.split_once('[') {
+            Some((name, index)) => entry_of(t, name, index)?,
+            None => t
+                .entry(p.to_string())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+                .as_table_mut()
+                .ok_or_else(|| format!("`{p}` is not a section"))?,
+        };
     }
     t.insert(last.to_string(), value);
     Ok(())
 }
 
+/// Entry `index]` (the text after `[`) of the array of tables `name` in `t`.
+fn entry_of<'t>(t: &'t mut toml::Table, name: &str, index: &str) -> Result<&'t mut toml::Table, String> {
+    let i: usize = index
+        .strip_suffix(']')
+        .and_then(|i| i.parse().ok())
+        .ok_or_else(|| format!("`{name}[{index}` is not an entry of a list: write `{name}[0]`"))?;
+    let items = t
+        .get_mut(name)
+        .and_then(|v| v.as_array_mut())
+        .ok_or_else(|| format!("`{name}` is not a list of entries in the scene"))?;
+    let len = items.len();
+    items
+        .get_mut(i)
+        .and_then(|v| v.as_table_mut())
+        .ok_or_else(|| format!("`{name}` has {len} entries (from 0), so there is no `{name}[{i}]`"))
+}
+
 /// serde names the offending field but not where it sits; find it in the table (depth
 /// first, arrays of tables included) so the message carries the full dotted key.
 fn key_of_serde_error(msg: &str, table: &toml::Table) -> String {
-    // A type error ends "... in `section.key`", the full path of a value; its first quoted
-    // word is the offending value (`invalid type: integer `1``), which must not pass for the
-    // key. (An unknown field's message ends with the path of its table instead.)
-    if let Some((_, tail)) = msg.rsplit_once(" in `") {
-        if let Some((path, _)) = tail.split_once('`') {
-            let leaf = path
-                .split('.')
-                .try_fold(toml::Value::Table(table.clone()), |v, k| v.get(k).cloned().ok_or(()))
-                .is_ok_and(|v| match &v {
-                    toml::Value::Table(_) => false,
-                    toml::Value::Array(items) => !items.iter().any(|i| i.is_table()),
-                    _ => true,
-                });
-            if leaf {
-                return path.to_string();
+    // serde's path of the value or table concerned (" in `fluid.blocks.y`"): no array index.
+    let path = msg.rsplit_once(" in `").and_then(|(_, tail)| tail.split_once('`')).map(|(p, _)| p);
+    let quoted: Vec<&str> = msg.split('`').skip(1).step_by(2).collect();
+    let field = quoted.first().copied();
+    if let Some(path) = path {
+        // A value's path (a type error: its first quoted word is the offending value,
+        // `invalid type: integer `1``, which must not pass for the key).
+        if let Some((key, value)) = resolve_path(table, path, msg) {
+            if !value.is_table() || msg.starts_with("invalid ") {
+                return key;
             }
         }
+        // An unknown field's message ends with the path of its table; a missing one is named
+        // under the table it is missing from (searching the scene for it would find a
+        // namesake elsewhere: a valve's `length` is not `membrane.length`).
+        if let Some(field) = field {
+            let missing = msg.starts_with("missing field");
+            return field_in_table(table, path, field, missing).unwrap_or_else(|| format!("{path}.{field}"));
+        }
     }
-    let quoted: Vec<&str> = msg.split('`').skip(1).step_by(2).collect();
-    let Some(field) = quoted.first() else {
+    let Some(field) = field else {
         return String::new();
     };
-    if msg.starts_with("missing field") {
-        // The field is absent, so searching the scene for it would find a namesake elsewhere
-        // (a valve's `length` is not `membrane.length`): name it under the table it is
-        // missing from, and in an array of tables the first entry that lacks it.
-        return match msg.rsplit_once(" in `").and_then(|(_, t)| t.split_once('`')) {
-            Some((path, _)) => {
-                let at = path
-                    .split('.')
-                    .try_fold(toml::Value::Table(table.clone()), |v, k| v.get(k).cloned().ok_or(()));
-                match at {
-                    Ok(toml::Value::Array(items)) => match items
-                        .iter()
-                        .position(|i| i.as_table().is_some_and(|t| !t.contains_key(*field)))
-                    {
-                        Some(i) => format!("{path}[{i}].{field}"),
-                        None => format!("{path}.{field}"),
-                    },
-                    _ => format!("{path}.{field}"),
-                }
+    find_key(table, field, "").unwrap_or_else(|| field.to_string())
+}
+
+/// The dotted path of serde's `path` with the index of the array-of-tables entry it runs
+/// through (the first entry whose value is of the kind the message says is wrong).
+fn resolve_path(table: &toml::Table, path: &str, msg: &str) -> Option<(String, toml::Value)> {
+    let kind = msg.strip_prefix("invalid type: ").unwrap_or("");
+    let (mut at, mut out) = (toml::Value::Table(table.clone()), String::new());
+    for part in path.split('.') {
+        let next = match &at {
+            toml::Value::Table(t) => t.get(part)?.clone(),
+            _ => return None,
+        };
+        out += &if out.is_empty() { part.to_string() } else { format!(".{part}") };
+        at = match next {
+            toml::Value::Array(items) if items.iter().any(|i| i.is_table()) => {
+                let rest = path.strip_prefix(&format!("{out}."))?;
+                let leaf = rest.split('.').next()?;
+                let holds = |i: &toml::Value| i.get(leaf).map(type_word);
+                let pick = items
+                    .iter()
+                    .position(|i| holds(i).is_some_and(|w| kind.starts_with(w)))
+                    .or_else(|| items.iter().position(|i| holds(i).is_some()))?;
+                out += &format!("[{pick}]");
+                items[pick].clone()
             }
-            None => field.to_string(),
+            v => v,
         };
     }
-    find_key(table, field, "").unwrap_or_else(|| field.to_string())
+    Some((out, at))
+}
+
+/// How serde's messages call a TOML value's type.
+fn type_word(v: &toml::Value) -> &'static str {
+    match v {
+        toml::Value::String(_) => "string",
+        toml::Value::Integer(_) => "integer",
+        toml::Value::Float(_) => "floating point",
+        toml::Value::Boolean(_) => "boolean",
+        toml::Value::Datetime(_) => "datetime",
+        toml::Value::Array(_) => "sequence",
+        toml::Value::Table(_) => "map",
+    }
+}
+
+/// `path.field` where `path` is a table or an array of tables: in an array, the first entry
+/// that holds the field (`missing`: that lacks it).
+fn field_in_table(table: &toml::Table, path: &str, field: &str, missing: bool) -> Option<String> {
+    let at = path
+        .split('.')
+        .try_fold(toml::Value::Table(table.clone()), |v, k| v.get(k).cloned())?;
+    match at {
+        toml::Value::Array(items) => {
+            let i = items
+                .iter()
+                .position(|i| i.as_table().is_some_and(|t| t.contains_key(field) != missing))?;
+            Some(format!("{path}[{i}].{field}"))
+        }
+        toml::Value::Table(_) => Some(format!("{path}.{field}")),
+        _ => None,
+    }
 }
 
 fn find_key(table: &toml::Table, field: &str, prefix: &str) -> Option<String> {
@@ -934,6 +996,38 @@ mod tests {
         assert_eq!(e.key, "fluid.valves[1].length", "{e}");
         let e = Scene::load("s.toml", "[time]\nt_end = 1.0\n", &[]).unwrap_err();
         assert_eq!(e.key, "time.dt", "{e}");
+    }
+
+    /// Found by tests/scene_fuzz.rs: each message named no key, or a wrong one.
+    #[test]
+    fn malformed_overrides_and_misplaced_values_are_named_by_their_key() {
+        for o in ["=1", " = ", "time..dt=1", ".dt=1"] {
+            let e = Scene::load("s.toml", MIN, &[o.into()]).unwrap_err();
+            assert_eq!((e.key.as_str(), e.problem.as_str()), (o, "an override must look like `section.key=value`"));
+        }
+        let blocks = format!("{MIN}[fluid]\nsolver = \"mps\"\n[[fluid.blocks]]\nx = [0, 1]\ny = [0, 1]\n");
+        let two = format!("{blocks}[[fluid.blocks]]\nx = [1, 2]\ny = 3\n");
+        let e = Scene::load("s.toml", &two, &[]).unwrap_err();
+        assert_eq!(e.key, "fluid.blocks[1].y", "{e}");
+        let e = Scene::load("s.toml", MIN, &["membrane.sigma={ a = 1 }".into()]).unwrap_err();
+        assert_eq!(e.key, "membrane.sigma", "{e}");
+        let e = Scene::load("s.toml", &format!("{MIN}x = 1\n"), &[]).unwrap_err();
+        assert_eq!(e.key, "time.x", "{e}");
+    }
+
+    #[test]
+    fn an_override_reaches_an_entry_of_a_list() {
+        let text = format!("{MIN}[fluid]\nsolver = \"mps\"\n[[fluid.blocks]]\nx = [0, 1]\ny = [0, 1]\n");
+        let s = Scene::load("s.toml", &text, &["fluid.blocks[0].y=[0, 0.5]".into()]).unwrap();
+        assert_eq!(s.fluid.blocks[0].y, [0.0, 0.5]);
+        for (o, says) in [
+            ("fluid.blocks[1].y=[0, 1]", "`blocks` has 1 entries (from 0), so there is no `blocks[1]`"),
+            ("fluid.walls[0].box=[0, 1, 0, 1]", "`walls` is not a list of entries in the scene"),
+            ("fluid.blocks[x].y=1", "`blocks[x]` is not an entry of a list: write `blocks[0]`"),
+        ] {
+            let e = Scene::load("s.toml", &text, &[o.into()]).unwrap_err();
+            assert_eq!((e.key.as_str(), e.problem.as_str()), (o.split('=').next().unwrap(), says), "{o}");
+        }
     }
 
     #[test]
