@@ -201,12 +201,24 @@ fn check(name: &str, text: &str, overrides: &[String]) -> Result<(), TestCaseErr
             let resolved = scene.to_toml();
             let again = cosim::parse_scene(name, &resolved, &[] as &[&str]);
             prop_assert!(again.is_ok(), "accepted, but its resolved TOML is refused: {:?}\n{resolved}", again.err());
+            prop_assert!(!holds_non_finite(&resolved), "accepted with a non-finite number:\n{resolved}");
             let again = again.unwrap().to_toml();
             prop_assert_eq!(again, resolved, "accepted, but its resolved TOML loads to another scene");
             let _ = cosim::describe(&scene);
         }
     }
     Ok(())
+}
+
+/// Whether TOML text holds a NaN or an infinity as a value (TOML writes them `nan`, `inf`;
+/// quoted text, a formula, does not count).
+fn holds_non_finite(text: &str) -> bool {
+    text.lines().any(|line| {
+        let unquoted: String = line.split('"').step_by(2).collect();
+        unquoted
+            .split(|c: char| c.is_whitespace() || "=[],{}".contains(c))
+            .any(|w| matches!(w.trim_start_matches(['+', '-']), "nan" | "inf"))
+    })
 }
 
 fn overrides() -> impl Strategy<Value = Vec<String>> {

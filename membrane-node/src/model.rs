@@ -226,11 +226,14 @@ impl Membrane {
     /// Err naming the step and the first quantity of the state that is not finite: each
     /// solver checks what it iterates on, this checks everything the state reports.
     pub fn check_finite(&self) -> Result<(), SolverError> {
-        let (step, all) = (self.step_index(), 0..self.nodes());
-        self.mesh.check_finite(step, "eta", self.eta(), all.clone())?;
-        let mut eta_t = vec![0.0; self.nodes()];
-        self.eta_t(&mut eta_t);
-        self.mesh.check_finite(step, "eta_t", &eta_t, all)?;
+        let (step, h) = (self.step_index(), self.solver.history());
+        self.mesh.check_finite(step, "eta", &h.eta, 0..self.nodes())?;
+        // eta_t as `eta_t` computes it, without a vector per step
+        let rate = |i: usize| (h.eta[i] - h.eta_prev[i]) / self.dt;
+        if let Some(node) = (0..self.nodes()).find(|&i| !rate(i).is_finite()) {
+            let x = self.x()[node];
+            return Err(SolverError::NonFinite { step, node, x, quantity: "eta_t" });
+        }
         let scalars = [
             ("energy", self.energy()),
             ("volume", self.volume()),

@@ -415,6 +415,9 @@ impl Scene {
             }
             set_dotted(&mut table, key.trim(), parse_value(value.trim())).map_err(|p| check.error(key.trim(), p))?;
         }
+        if let Some((key, v)) = first_non_finite(&table, "") {
+            return Err(check.error(&key, format!("must be a finite number, got {v}")));
+        }
         let scene: Scene = Scene::deserialize(toml::Value::Table(table.clone())).map_err(|e| {
             let msg = one_line(&e.to_string());
             check.error(&key_of_serde_error(&msg, &table), msg)
@@ -791,6 +794,28 @@ impl Scene {
     }
 }
 
+/// The first number of a scene that is NaN or infinite, with its key: no key takes one (TOML
+/// writes them `nan` and `inf`), in the sections a scene uses or not.
+fn first_non_finite(table: &toml::Table, prefix: &str) -> Option<(String, f64)> {
+    table.iter().find_map(|(k, v)| {
+        let key = format!("{prefix}{k}");
+        match v {
+            toml::Value::Float(f) if !f.is_finite() => Some((key, *f)),
+            toml::Value::Table(t) => first_non_finite(t, &format!("{key}.")),
+            toml::Value::Array(items) => items.iter().enumerate().find_map(|(i, item)| match item {
+                toml::Value::Float(f) if !f.is_finite() => Some((key.clone(), *f)),
+                toml::Value::Table(t) => first_non_finite(t, &format!("{key}[{i}].")),
+                toml::Value::Array(inner) => inner
+                    .iter()
+                    .find_map(|x| x.as_float().filter(|f| !f.is_finite()))
+                    .map(|f| (key.clone(), f)),
+                _ => None,
+            }),
+            _ => None,
+        }
+    })
+}
+
 /// TOML values in `--set` are TOML (`0.5`, `"dmf-exact"`, `[1, 2]`); a bare word is a string.
 fn parse_value(text: &str) -> toml::Value {
     match format!("v = {text}").parse::<toml::Table>() {
@@ -853,9 +878,14 @@ fn key_of_serde_error(msg: &str, table: &toml::Table) -> String {
         // An unknown field's message ends with the path of its table; a missing one is named
         // under the table it is missing from (searching the scene for it would find a
         // namesake elsewhere: a valve's `length` is not `membrane.length`).
-        if let Some(field) = field {
-            let missing = msg.starts_with("missing field");
-            return field_in_table(table, path, field, missing).unwrap_or_else(|| format!("{path}.{field}"));
+        let missing = msg.starts_with("missing field");
+        match field.filter(|_| missing || msg.starts_with("unknown field")) {
+            Some(field) => {
+                return field_in_table(table, path, field, missing).unwrap_or_else(|| format!("{path}.{field}"));
+            }
+            // Anything else is about the value at the path, whatever it quotes (`unknown
+            // variant `a``, `wanted exactly 1 element`).
+            None => return resolve_path(table, path, msg).map_or_else(|| path.to_string(), |(key, _)| key),
         }
     }
     let Some(field) = field else {
@@ -1011,8 +1041,31 @@ mod tests {
         assert_eq!(e.key, "fluid.blocks[1].y", "{e}");
         let e = Scene::load("s.toml", MIN, &["membrane.sigma={ a = 1 }".into()]).unwrap_err();
         assert_eq!(e.key, "membrane.sigma", "{e}");
+        let e = Scene::load("s.toml", MIN, &["coupling.acceleration={}".into()]).unwrap_err();
+        assert_eq!(e.key, "coupling.acceleration", "{e}");
+        let e = Scene::load("s.toml", MIN, &["membrane.boundary={ a = 1 }".into()]).unwrap_err();
+        assert_eq!(e.key, "membrane.boundary", "{e}");
         let e = Scene::load("s.toml", &format!("{MIN}x = 1\n"), &[]).unwrap_err();
         assert_eq!(e.key, "time.x", "{e}");
+    }
+
+    /// Found by `cosim validate --set KEY=nan` over every key: a section the scene does not use
+    /// took NaN and infinity, and the log's scene held them.
+    #[test]
+    fn no_key_takes_nan_or_infinity_used_or_not() {
+        for (o, key) in [
+            ("membrane.sigma=nan", "membrane.sigma"),
+            ("coupling.relaxation=inf", "coupling.relaxation"),
+            ("fluid.rho=-inf", "fluid.rho"),
+            ("fluid.gravity=[0, nan]", "fluid.gravity"),
+            ("membrane.surface.eps=inf", "membrane.surface.eps"),
+        ] {
+            let e = Scene::load("s.toml", MIN, &[o.into()]).unwrap_err();
+            assert_eq!(e.key, key, "{o}: {e}");
+            assert!(e.problem.starts_with("must be a finite number, got "), "{o}: {e}");
+        }
+        let text = format!("{MIN}[fluid]\nsolver = \"mps\"\n[[fluid.blocks]]\nx = [0, 1]\ny = [0, inf]\n");
+        assert_eq!(Scene::load("s.toml", &text, &[]).unwrap_err().key, "fluid.blocks[0].y");
     }
 
     #[test]
