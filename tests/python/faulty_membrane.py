@@ -8,6 +8,7 @@
     hangs         advance sleeps for 60 s (a hung solver: no CPU time)
     busy          advance computes for 3 s (slow but alive)
     old-protocol  Hello with protocol version 2
+    nan           a State whose eta_t is NaN at node 3
 
 Otherwise the membrane stays still at eta = 1.
 """
@@ -46,6 +47,8 @@ class Still(Solver):
             while time.monotonic() < until:
                 pass
         state = self.initial_state()
+        if step == 2 and MODE == "nan":
+            state[self.n + 3] = float("nan")
         return state[:-1] if step == 2 and MODE == "wrong-size" else state
 
 
