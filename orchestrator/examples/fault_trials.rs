@@ -34,7 +34,7 @@ impl Fault {
             Fault::GroupSignal(s) => format!("{s} to the process group"),
             Fault::SignalCosim(s) => format!("{s} to cosim"),
             Fault::TwoCtrlC => "SIGINT twice, 50 ms apart, to the group".into(),
-            Fault::KillCosim => "SIGKILL to cosim (leftovers after the next run)".into(),
+            Fault::KillCosim => "SIGKILL to cosim (leftovers after the next run, the log after `cosim repair`)".into(),
             Fault::PauseGroup => "SIGSTOP, 3 s, SIGCONT to the group (run.timeout = 1)".into(),
         }
     }
@@ -153,6 +153,7 @@ fn trial(cosim: &Path, fault: Fault, delay: Duration, out: &Path, py: (&Path, &P
         std::thread::sleep(Duration::from_millis(500));
         let next = out.with_extension("next.mcap");
         let _ = Command::new(cosim).args(["run", "string", "--quiet", "--set", "time.t_end=0.01", "--out"]).arg(&next).status();
+        let _ = Command::new(cosim).arg("repair").arg(out).stderr(Stdio::null()).status();
     }
     use std::os::unix::process::ExitStatusExt;
     let code = match (status.code(), status.signal()) {
@@ -186,11 +187,6 @@ fn row(fault: Fault, outcomes: &[Outcome]) -> String {
         if unread { "not read".to_string() } else { format!("{reads} of {}", outcomes.len()) },
         outcomes.len()
     )
-}
-
-/// A message with its numbers taken out, to tell kinds of messages apart.
-fn shape(message: &str) -> String {
-    message.chars().filter(|c| !c.is_ascii_digit()).collect()
 }
 
 fn main() {
@@ -233,9 +229,9 @@ fn main() {
         println!("{}", row(fault, &outcomes));
         messages.extend(outcomes.into_iter().map(|o| (fault.name(), o.said)).filter(|(_, m)| !m.is_empty()));
     }
-    println!("\nWhat cosim said, one line per fault and message:\n");
+    println!("\nWhat cosim said (the first trial of each fault):\n");
     let mut seen = std::collections::BTreeSet::new();
-    messages.retain(|(fault, said)| seen.insert((fault.clone(), shape(said))));
+    messages.retain(|(fault, _)| seen.insert(fault.clone()));
     for (fault, said) in messages {
         println!("- {fault}: `{said}`");
     }

@@ -21,7 +21,7 @@ impl fmt::Display for Failure {
         match &self.log {
             Some(log) => write!(
                 f,
-                "{} (the log up to the failure is in {})",
+                "{} (the log up to there is in {})",
                 self.message,
                 log.display()
             ),
@@ -170,7 +170,7 @@ mod tests {
         let e = e.with_log(Path::new("run.mcap"));
         assert_eq!(
             e.to_string(),
-            "the membrane node (pid 7) was killed by signal 9 (the log up to the failure is in run.mcap)"
+            "the membrane node (pid 7) was killed by signal 9 (the log up to there is in run.mcap)"
         );
         assert_eq!(e.message(), "the membrane node (pid 7) was killed by signal 9");
         assert_eq!(e.log(), Some(Path::new("run.mcap")));
