@@ -169,7 +169,8 @@ pub fn pcg(a: &Csr, b: &[f64], x: &mut [f64], opts: &SolveOptions, split: [usize
     // of the vector work, the two parts of the split in the triangular solves, the separator on
     // lane 0, the first and second half of the coarse rows), each summing its share in order
     // and the shares added in lane order: on two threads the lanes run at once, synchronised by
-    // a spin barrier (far cheaper than a parallel loop's wake-ups at these sizes), on one in
+    // a barrier that spins briefly and then sleeps (cheaper than a parallel loop's wake-ups
+    // at these sizes, and no CPU burnt for a lane that is not running), on one in
     // turn between the barriers; the arithmetic is the same either way.
     let lanes = if rayon::current_num_threads() >= 2 && a.col.len() >= PAR_NNZ {
         2

@@ -1,4 +1,5 @@
-//! The CG iterations as two lanes with fixed shares of the work, met at a spin barrier.
+//! The CG iterations as two lanes with fixed shares of the work, met at a barrier that spins
+//! briefly, then sleeps.
 
 use super::csr::{row_dot, Csr};
 use super::deflation::Deflation;
@@ -47,31 +48,50 @@ pub(super) struct Start {
     pub max_iter: u32,
 }
 
-/// A sense-reversing barrier of two lanes that spins (yielding after a while).
+/// A barrier of two lanes: the first to arrive spins for a few microseconds (a CG phase is
+/// that short when both lanes run), then sleeps until the other arrives. Spinning alone would
+/// burn the CPU the late lane needs on a busy machine, where it may not be running at all.
 #[derive(Default)]
 pub(super) struct SpinBarrier {
     count: std::sync::atomic::AtomicUsize,
     generation: std::sync::atomic::AtomicUsize,
+    /// Lanes asleep on `wake` (under `lock`), or about to be. A count, not a flag: a lane
+    /// just woken from one barrier may still be counted when the other falls asleep at the next.
+    sleepers: std::sync::atomic::AtomicUsize,
+    lock: std::sync::Mutex<()>,
+    wake: std::sync::Condvar,
 }
+
+/// Spins before a lane sleeps at the barrier: about 10-20 us.
+const SPINS: u32 = 2048;
 
 impl SpinBarrier {
     fn wait(&self) {
-        use std::sync::atomic::Ordering::{AcqRel, Acquire, Relaxed, Release};
+        use std::sync::atomic::Ordering::{AcqRel, Acquire, Relaxed, SeqCst};
         let g = self.generation.load(Acquire);
         if self.count.fetch_add(1, AcqRel) + 1 == 2 {
             self.count.store(0, Relaxed);
-            self.generation.fetch_add(1, Release);
-        } else {
-            let mut spins = 0u32;
-            while self.generation.load(Acquire) == g {
-                spins += 1;
-                if spins < 4096 {
-                    std::hint::spin_loop();
-                } else {
-                    std::thread::yield_now();
-                }
+            // SeqCst with the sleeper's count and its load of `generation`: either it sees the
+            // new generation, or this sees it counted and wakes it.
+            self.generation.fetch_add(1, SeqCst);
+            if self.sleepers.load(SeqCst) > 0 {
+                let _held = self.lock.lock().unwrap_or_else(|e| e.into_inner());
+                self.wake.notify_all();
             }
+            return;
         }
+        for _ in 0..SPINS {
+            if self.generation.load(Acquire) != g {
+                return;
+            }
+            std::hint::spin_loop();
+        }
+        let mut held = self.lock.lock().unwrap_or_else(|e| e.into_inner());
+        self.sleepers.fetch_add(1, SeqCst);
+        while self.generation.load(SeqCst) == g {
+            held = self.wake.wait(held).unwrap_or_else(|e| e.into_inner());
+        }
+        self.sleepers.fetch_sub(1, SeqCst);
     }
 }
 
@@ -315,5 +335,44 @@ impl<'a> Lanes<'a> {
             });
         }
         (self.max_iter, res, false)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::SpinBarrier;
+    use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+    use std::sync::{mpsc, Arc};
+    use std::time::Duration;
+
+    /// Two lanes pass 20 000 barriers, one of them often late (so the other falls asleep, and
+    /// wakes while the late one is already at the next barrier): no lane passes a barrier
+    /// before the other reached it, and none sleeps forever (a watchdog bounds the wait).
+    #[test]
+    fn two_lanes_meet_at_every_barrier_whoever_is_late() {
+        const ROUNDS: u64 = 20_000;
+        let barrier = Arc::new(SpinBarrier::default());
+        let reached = Arc::new([AtomicU64::new(0), AtomicU64::new(0)]);
+        let (done, finished) = mpsc::channel();
+        for lane in 0..2 {
+            let (barrier, reached, done) = (barrier.clone(), reached.clone(), done.clone());
+            std::thread::spawn(move || {
+                for round in 1..=ROUNDS {
+                    if (round + lane as u64) % 7 == 0 {
+                        std::thread::sleep(Duration::from_micros(50));
+                    }
+                    reached[lane].store(round, Relaxed);
+                    barrier.wait();
+                    let other = reached[1 - lane].load(Relaxed);
+                    assert!(other >= round, "lane {lane} passed barrier {round} before lane {} reached it", 1 - lane);
+                    barrier.wait();
+                }
+                done.send(lane).unwrap();
+            });
+        }
+        for _ in 0..2 {
+            let lane = finished.recv_timeout(Duration::from_secs(120));
+            assert!(lane.is_ok(), "a lane is stuck at a barrier (a lost wake-up)");
+        }
     }
 }

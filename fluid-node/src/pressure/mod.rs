@@ -7,8 +7,9 @@
 //! Deterministic whatever the thread count: matrix-vector products are row-parallel (each row
 //! summed in column order), and dot products sum fixed-size chunks, then the chunk sums in
 //! order. The CG iterations run as two lanes with fixed shares of the work (see [`Lanes`]):
-//! on two or more threads a second OS thread takes lane 1 and the lanes meet at a spin barrier
-//! (rayon's wake-ups cost more than the work at these sizes), on one thread the lanes run in
+//! on two or more threads a second OS thread takes lane 1 and the lanes meet at a barrier that
+//! spins for microseconds, then sleeps (rayon's wake-ups cost more than the work at these
+//! sizes; a lane that is not running gets the CPU), on one thread the lanes run in
 //! turn; the dot products p.Ap, r.r and r.z are fused into the passes that produce them. The
 //! IC(0) factor is taken of A without its weakest couplings (see [`IC_DROP`]); with
 //! the unknowns numbered by one level of nested dissection (two uncoupled halves, then the
