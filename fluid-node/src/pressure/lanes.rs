@@ -358,7 +358,7 @@ mod tests {
             let (barrier, reached, done) = (barrier.clone(), reached.clone(), done.clone());
             std::thread::spawn(move || {
                 for round in 1..=ROUNDS {
-                    if (round + lane as u64) % 7 == 0 {
+                    if (round + lane as u64).is_multiple_of(7) {
                         std::thread::sleep(Duration::from_micros(50));
                     }
                     reached[lane].store(round, Relaxed);
