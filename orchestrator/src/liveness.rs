@@ -32,14 +32,16 @@ pub struct Silence {
 }
 
 impl Liveness {
-    /// Start watching `pid`: the wait starts now.
+    /// Start watching `pid`: the wait starts now. Nothing is read until the first look, a
+    /// [`LOOK_EVERY`] later, which takes the CPU time it finds as a sign of life: a wait
+    /// shorter than that (most steps) costs no reading of `/proc` at all.
     pub fn new(pid: u32, timeout: Duration) -> Self {
         let now = Instant::now();
         let pid = i32::try_from(pid).unwrap_or(i32::MAX);
         Self {
             pid,
             timeout,
-            cpu: cpu_ticks(pid),
+            cpu: None,
             last_sign: now,
             last_look: now,
         }
