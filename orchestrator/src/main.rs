@@ -8,6 +8,13 @@ use cli::{BenchWhat, Cli, Cmd};
 use cosim::Error;
 use std::process::ExitCode;
 
+/// The built-in nodes run in this binary (`cosim node ...`), and the fluid's stages allocate
+/// and free vectors of the particle count every sub-step: the system allocator hands those
+/// pages back to the kernel and faults them in again (about a fifth of a small dam break's
+/// CPU time), mimalloc keeps them.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> ExitCode {
     match dispatch(Cli::parse().command) {
         Ok(code) => code,
