@@ -9,6 +9,23 @@ pub const NEIGHBOUR_SKIN: f64 = 0.5;
 /// Particles handled per parallel task; fixed, so the work split never depends on threads.
 pub const CHUNK: usize = 512;
 
+/// Below this many particles a stage's loop runs on one thread. Its work is then well under a
+/// millisecond, about what handing half of it to another worker costs on a busy machine,
+/// where that worker may wait a scheduler slice for a core (two threads would be slower than
+/// one). The results are the same bits either way: each particle's value is its own, and
+/// every reduction is a maximum.
+pub const PAR_MIN: usize = 4096;
+
+/// The smallest share of a parallel loop over `n` particles: [`CHUNK`], or all of them
+/// below [`PAR_MIN`].
+pub fn task_len(n: usize) -> usize {
+    if n < PAR_MIN {
+        n.max(1)
+    } else {
+        CHUNK
+    }
+}
+
 /// The domain's topology: open, or periodic in x over `[x0, x1)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Domain {
@@ -157,7 +174,7 @@ impl Neighbours {
         };
         let keys: Vec<u64> = pos
             .par_iter()
-            .with_min_len(CHUNK)
+            .with_min_len(task_len(n))
             .map(|&p| {
                 let (cx, cy) = cell(p);
                 cy * ncx + cx
@@ -166,7 +183,12 @@ impl Neighbours {
         let mut order = std::mem::take(&mut self.order);
         order.clear();
         order.extend(0..n as u32);
-        order.par_sort_by_key(|&i| keys[i as usize]); // stable: (key, index) order
+        // Stable either way: (key, index) order.
+        if n < PAR_MIN {
+            order.sort_by_key(|&i| keys[i as usize]);
+        } else {
+            order.par_sort_by_key(|&i| keys[i as usize]);
+        }
         let mut cell_key = Vec::new();
         let mut cell_start = Vec::new();
         for (k, &i) in order.iter().enumerate() {
@@ -182,7 +204,8 @@ impl Neighbours {
         let periodic = domain.periodic_x.is_some();
         let near_r2 = near_radius * near_radius;
         self.chunks.resize_with(n.div_ceil(CHUNK), ChunkLists::default);
-        self.chunks.par_iter_mut().enumerate().for_each(|(c, ch)| {
+        let per_task = if n < PAR_MIN { self.chunks.len().max(1) } else { 1 };
+        self.chunks.par_iter_mut().with_min_len(per_task).enumerate().for_each(|(c, ch)| {
             let lo = c * CHUNK;
             let hi = (lo + CHUNK).min(n);
             let ChunkLists {
@@ -301,7 +324,7 @@ impl Neighbours {
     pub fn max_drift(&self, pos: &[[f64; 2]], domain: &Domain) -> f64 {
         pos.par_iter()
             .zip(self.anchor.par_iter())
-            .with_min_len(CHUNK)
+            .with_min_len(task_len(pos.len()))
             .map(|(&p, &a)| {
                 let d = domain.delta(a, p);
                 (d[0] * d[0] + d[1] * d[1]).sqrt()

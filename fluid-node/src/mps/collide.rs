@@ -1,7 +1,7 @@
 //! Stage 3: collisions at x*.
 
 use super::{Frame, Motion};
-use crate::cells::{Neighbours, CHUNK};
+use crate::cells::{task_len, Neighbours};
 use rayon::prelude::*;
 
 /// Pairs closer than `collision.distance` spacings that approach each other exchange momentum
@@ -15,7 +15,7 @@ pub(super) fn collide(f: &Frame, nb: &Neighbours, m: Motion) -> (Motion, u32) {
     let half = 0.5 * (1.0 + prm.restitution);
     let out: Vec<([f64; 2], [f64; 2], u32)> = (0..xs.len())
         .into_par_iter()
-        .with_min_len(CHUNK)
+        .with_min_len(task_len(xs.len()))
         .map(|i| {
             if !kind[i].moves_with_flow() {
                 return (xs[i], vs[i], 0);

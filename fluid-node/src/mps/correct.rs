@@ -1,7 +1,7 @@
 //! Stage 6: the pressure gradient corrects the predicted state.
 
 use super::{Frame, Motion};
-use crate::cells::{Neighbours, CHUNK};
+use crate::cells::{task_len, Neighbours};
 use crate::kernel::{beyond, weight};
 use rayon::prelude::*;
 
@@ -25,7 +25,7 @@ pub(super) fn correct(
     let n = xs.len();
     let pmin: Vec<f64> = (0..n)
         .into_par_iter()
-        .with_min_len(CHUNK)
+        .with_min_len(task_len(n))
         .map(|i| {
             let mut m = pressure[i];
             if pressured[i] {
@@ -47,7 +47,7 @@ pub(super) fn correct(
     let (h_rho, h2_rho) = (h / prm.rho, h * h / prm.rho);
     let out: Vec<([f64; 2], [f64; 2])> = (0..n)
         .into_par_iter()
-        .with_min_len(CHUNK)
+        .with_min_len(task_len(n))
         .map(|i| {
             if !kind[i].moves_with_flow() {
                 return (xs[i], vs[i]);

@@ -1,7 +1,7 @@
 //! Stage 4: the number density n* at x*, who carries a pressure, and the free surface.
 
 use super::Frame;
-use crate::cells::{Neighbours, CHUNK};
+use crate::cells::{task_len, Neighbours};
 use crate::kernel::{beyond, weight};
 use rayon::prelude::*;
 
@@ -40,7 +40,7 @@ pub(super) fn density_and_surface(
     let wide = re_star > k.re;
     let star: Vec<(f64, f64)> = (0..n)
         .into_par_iter()
-        .with_min_len(CHUNK)
+        .with_min_len(task_len(n))
         .map(|i| {
             if !capable[i] {
                 return (0.0, f64::INFINITY);
@@ -67,7 +67,7 @@ pub(super) fn density_and_surface(
     let re_lap2 = k.re_lap * k.re_lap;
     let pressured: Vec<bool> = (0..n)
         .into_par_iter()
-        .with_min_len(CHUNK)
+        .with_min_len(task_len(n))
         .map(|i| {
             if !capable[i] {
                 return false;

@@ -1,7 +1,7 @@
 //! Stage 2: viscosity and gravity, explicitly, and the number density at x^n on the way.
 
 use super::{Frame, Motion};
-use crate::cells::{Neighbours, CHUNK};
+use crate::cells::{task_len, Neighbours};
 use crate::kernel::beyond;
 use crate::particles::Particles;
 use rayon::prelude::*;
@@ -23,7 +23,7 @@ pub(super) fn explicit(f: &Frame, nb: &Neighbours, p: &Particles) -> (Motion, Ve
     let g = prm.gravity;
     let out: Vec<([f64; 2], [f64; 2], f64)> = (0..p.len())
         .into_par_iter()
-        .with_min_len(CHUNK)
+        .with_min_len(task_len(p.len()))
         .map(|i| {
             let (xi, vi) = (x0[i], v0[i]);
             let fluid = kind[i].moves_with_flow();

@@ -2,7 +2,7 @@
 //! through a section and the area it fills.
 
 use super::{Mps, Scheme};
-use crate::cells::CHUNK;
+use crate::cells::task_len;
 use crate::timestep::Fastest;
 use rayon::prelude::*;
 
@@ -12,7 +12,7 @@ impl<S: Scheme> Mps<S> {
         let p = &self.particles;
         let (speed, index) = (0..p.len())
             .into_par_iter()
-            .with_min_len(CHUNK)
+            .with_min_len(task_len(p.len()))
             .filter(|&i| p.kind[i].moves_with_flow())
             .map(|i| (p.velocity[i][0].hypot(p.velocity[i][1]), i))
             .reduce(
