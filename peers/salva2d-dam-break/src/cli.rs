@@ -30,6 +30,9 @@ pub struct Cli {
     /// `--set fluid.courant=0.3`; salva2d takes the geometry, rho, mu and gravity from it.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
+    /// salva2d's DFSPH density error, a fraction (its default 0.05).
+    #[arg(long, default_value_t = salva::DEFAULT_DENSITY_ERROR)]
+    salva_density_error: f64,
     /// Write the first round's fronts of both codes here (resolution, T*, salva2d, mps).
     #[arg(long)]
     csv: Option<PathBuf>,
@@ -44,15 +47,23 @@ enum Cmd {
         resolution: usize,
         #[arg(long = "set", value_name = "KEY=VALUE")]
         overrides: Vec<String>,
+        #[arg(long, default_value_t = salva::DEFAULT_DENSITY_ERROR)]
+        density_error: f64,
     },
 }
 
 /// Run what the command line asks for.
 pub fn run(cli: Cli) -> Result<(), Error> {
-    if let Some(Cmd::Salva { resolution, overrides }) = &cli.cmd {
+    if let Some(Cmd::Salva {
+        resolution,
+        overrides,
+        density_error,
+    }) = &cli.cmd
+    {
         check_resolutions(&[*resolution])?;
+        check_density_error(*density_error)?;
         let case = Case::load(*resolution, overrides)?;
-        print!("{}", salva::run(&case)?.to_text());
+        print!("{}", salva::run(&case, *density_error)?.to_text());
         return Ok(());
     }
     let plan = plan(&cli)?;
@@ -61,9 +72,10 @@ pub fn run(cli: Cli) -> Result<(), Error> {
         std::fs::write(csv, "").map_err(|e| Error::BadInput(format!("--csv {}: cannot write: {e}", csv.display())))?;
     }
     println!(
-        "dam break to T* = 3.33, {} rounds, {} threads each, CPU s of the child and its descendants; load average {}",
+        "dam break to T* = 3.33, {} rounds, {} threads each, CPU s of the child and its descendants; salva2d's density error {} %; load average {}",
         plan.rounds,
         plan.threads,
+        100.0 * plan.salva_density_error,
         report::load_average()
     );
     let results = run_all(&plan, |c, round, case, r| {
@@ -95,9 +107,17 @@ fn check_resolutions(r: &[usize]) -> Result<(), Error> {
     }
 }
 
+fn check_density_error(e: f64) -> Result<(), Error> {
+    match e > 0.0 && e < 1.0 {
+        true => Ok(()),
+        false => Err(Error::BadInput(format!("--salva-density-error: {e} is not a fraction in (0, 1)"))),
+    }
+}
+
 /// The checked plan of the benchmark.
 fn plan(cli: &Cli) -> Result<Plan, Error> {
     check_resolutions(&cli.resolutions)?;
+    check_density_error(cli.salva_density_error)?;
     if cli.rounds == 0 || cli.threads == 0 {
         return Err(Error::BadInput("--rounds and --threads must be at least 1".into()));
     }
@@ -113,5 +133,6 @@ fn plan(cli: &Cli) -> Result<Plan, Error> {
         rounds: cli.rounds,
         threads: cli.threads,
         overrides: cli.overrides.clone(),
+        salva_density_error: cli.salva_density_error,
     })
 }

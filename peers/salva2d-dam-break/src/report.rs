@@ -39,12 +39,13 @@ pub fn header() -> String {
     )
 }
 
-/// A value that is the same in every round, or its range.
+/// A value that reads the same in every round, or its range.
 fn same_or_range(lo: f64, hi: f64, one: impl Fn(f64) -> String) -> String {
+    let (lo, hi) = (one(lo), one(hi));
     if lo == hi {
-        one(lo)
+        lo
     } else {
-        format!("{}-{}", one(lo), one(hi))
+        format!("{lo}-{hi}")
     }
 }
 
@@ -72,8 +73,8 @@ pub fn row(code: &str, resolution: usize, runs: &[Run]) -> String {
         wall,
         steps,
         format!("{}+{}", first.fluid, first.boundary),
-        same_or_range(e_lo, e_hi, |x| format!("{:.1} %", 100.0 * x)),
-        same_or_range(z_lo, z_hi, |x| format!("{x:.2} a")),
+        same_or_range(e_lo, e_hi, |x| format!("{:.1}", 100.0 * x)) + " %",
+        same_or_range(z_lo, z_hi, |x| format!("{x:.2}")) + " a",
     )
 }
 

@@ -33,6 +33,8 @@ pub struct Plan {
     pub rounds: usize,
     pub threads: usize,
     pub overrides: Vec<String>,
+    /// salva2d's DFSPH `max_density_error`.
+    pub salva_density_error: f64,
 }
 
 /// Every run of one resolution: `runs[c]` the rounds of code `CODES[c]`.
@@ -49,6 +51,7 @@ fn salva_run(plan: &Plan, case: &Case) -> Result<Run, Error> {
     for o in &plan.overrides {
         c.arg("--set").arg(o);
     }
+    c.arg("--density-error").arg(plan.salva_density_error.to_string());
     let what = format!("salva2d at a/{}", case.resolution);
     let Timed {
         output,

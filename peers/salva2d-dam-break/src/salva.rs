@@ -5,7 +5,8 @@
 //! - `LiquidWorld::new(DFSPHSolver::new(), l0 / 2, 2.0, 1.0)`: particle radius half the
 //!   spacing (salva's particle volume 0.8 (2 r)^2 is then at rest on this lattice), smoothing
 //!   factor 2 as in salva's examples (cubic-spline kernel radius 2 l0), full boundary force.
-//!   DFSPH's defaults: density error 5 %, divergence error 10 %, 1..50 iterations of each.
+//!   DFSPH's defaults: density error 5 % (`--salva-density-error` changes it), divergence
+//!   error 10 %, 1..50 iterations of each.
 //! - Walls as boundary particles (salva's Akinci volumes, no collider coupling): the project's
 //!   own wall and dummy particles of the tank that lie within salva's kernel radius of the
 //!   wall surface.
@@ -43,10 +44,11 @@ pub struct SalvaRun {
 }
 
 /// The world: fluid on the project's lattice, the tank's boundary particles near its walls.
-fn world(case: &Case) -> (LiquidWorld, usize, usize) {
+fn world(case: &Case, density_error: f64) -> (LiquidWorld, usize, usize) {
     let l0 = case.fluid.spacing;
     let r = (0.5 * l0) as f32;
-    let solver: DFSPHSolver = DFSPHSolver::new();
+    let mut solver: DFSPHSolver = DFSPHSolver::new();
+    solver.max_density_error = density_error as f32;
     let mut world = LiquidWorld::new(solver, r, SMOOTHING, 1.0);
     let kernel_radius = f64::from(world.h());
     let geometry = fluid_node::geometry::build(&case.fluid, None);
@@ -82,9 +84,13 @@ fn substeps(world: &LiquidWorld, r: f64, dt: f64) -> u32 {
     ((dt / limit).ceil() as u32).clamp(SUBSTEPS.0, SUBSTEPS.1)
 }
 
-/// Run the case in salva2d, recording the front after every output step.
-pub fn run(case: &Case) -> Result<SalvaRun, Error> {
-    let (mut world, fluid, boundary) = world(case);
+/// salva2d's default DFSPH density error (a fraction).
+pub const DEFAULT_DENSITY_ERROR: f64 = 0.05;
+
+/// Run the case in salva2d with DFSPH's `max_density_error` (a fraction; salva's default is
+/// [`DEFAULT_DENSITY_ERROR`]), recording the front after every output step.
+pub fn run(case: &Case, density_error: f64) -> Result<SalvaRun, Error> {
+    let (mut world, fluid, boundary) = world(case, density_error);
     let (l0, a, scale, dt) = (case.fluid.spacing, case.a, case.time_scale(), case.dt);
     let g = case.fluid.gravity;
     let gravity = Vector2::new(g[0] as f32, g[1] as f32);
