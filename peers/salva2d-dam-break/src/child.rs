@@ -53,13 +53,9 @@ pub fn run(mut command: Command, threads: usize, what: &str) -> Result<Timed, Er
     let cpu_seconds = children_cpu_seconds()? - cpu0;
     if !output.status.success() {
         let stderr = String::from_utf8_lossy(&output.stderr);
-        let tail: Vec<&str> = stderr.lines().rev().take(8).collect();
-        let tail: Vec<&str> = tail.into_iter().rev().collect();
-        return Err(Error::RunFailed(format!(
-            "{what}: {} ({})",
-            output.status,
-            tail.join(" | ")
-        )));
+        let lines: Vec<&str> = stderr.lines().collect();
+        let tail = lines[lines.len().saturating_sub(8)..].join(" | ");
+        return Err(Error::RunFailed(format!("{what}: {} ({tail})", output.status)));
     }
     Ok(Timed {
         output,
