@@ -113,6 +113,42 @@ pub enum Cmd {
         #[command(subcommand)]
         what: BenchWhat,
     },
+    /// Speed against error: run a study's points (a base scene, keys varied, error metrics),
+    /// write a CSV and a PNG of error against wall time with the Pareto front.
+    Study {
+        /// Study file or built-in study name (see `cosim study --list`).
+        #[arg(required_unless_present_any = ["list", "collect", "run_point"])]
+        study: Option<String>,
+        /// List the built-in studies.
+        #[arg(long)]
+        list: bool,
+        /// Print the study's TOML (to copy and edit).
+        #[arg(long)]
+        print: bool,
+        /// Resolve and list the points without running them.
+        #[arg(long)]
+        dry_run: bool,
+        /// Points run at a time (1 keeps the timings comparable).
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=256))]
+        jobs: u32,
+        /// Output directory (CSV, PNG, and the points' results, reused by a rerun).
+        /// Default: study-<name> in the current directory.
+        #[arg(long, short)]
+        out: Option<PathBuf>,
+        /// Keep each point's MCAP log (points/<id>/log.mcap).
+        #[arg(long)]
+        keep_logs: bool,
+        /// Write one job directory per point into DIR (scene, metrics, run.sh; listed in
+        /// DIR/jobs.txt) for a scheduler, instead of running them.
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["collect", "print", "dry_run"])]
+        plan: Option<PathBuf>,
+        /// Merge the results of a plan's jobs into DIR/<study>.csv and .png.
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["print", "dry_run"])]
+        collect: Option<PathBuf>,
+        /// Run one job directory of a plan (what its run.sh calls).
+        #[arg(long, value_name = "DIR", hide = true)]
+        run_point: Option<PathBuf>,
+    },
     /// Run as a node process (the orchestrator starts this itself).
     #[command(hide = true)]
     Node {

@@ -42,6 +42,7 @@ pub mod scenes;
 mod scratch;
 mod sides;
 pub mod stop;
+pub mod study;
 mod views;
 
 pub use coupling::scheme::{Coupler, Participants, StepRecord};

@@ -4,6 +4,9 @@
 //! byte offset rather than read as if it were data.
 
 use crate::Error;
+use foxglove::messages::packed_element_field::NumericType;
+use foxglove::messages::{PackedElementField, PointCloud};
+use schemas::particle::Kind;
 use std::path::Path;
 
 /// A log read into memory.
@@ -336,4 +339,59 @@ fn check_footer(bytes: &[u8], summary: usize) -> Result<bool, Damage> {
         });
     }
     Ok(true)
+}
+
+/// A particle of a logged point cloud (`/fluid/particles`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CloudParticle {
+    pub x: f64,
+    pub y: f64,
+    pub p: f64,
+    pub id: u32,
+    /// `None`: a code that is no kind's (not drawn).
+    pub kind: Option<Kind>,
+}
+
+/// The particles of a point cloud, reading each field by its declared offset and type (x and y
+/// are needed; without p, kind or id a particle is drawn as fluid at zero pressure, id its index).
+pub fn cloud_particles(cloud: &PointCloud) -> Result<Vec<CloudParticle>, String> {
+    let stride = cloud.point_stride as usize;
+    if stride == 0 {
+        return Err("point stride 0".into());
+    }
+    let field = |name: &str| cloud.fields.iter().find(|f| f.name == name);
+    let (Some(fx), Some(fy)) = (field("x"), field("y")) else {
+        return Err("no x and y fields".into());
+    };
+    let (fp, fid, fkind) = (field("p"), field("id"), field("kind"));
+    let mut out = Vec::with_capacity(cloud.data.len() / stride);
+    for (i, point) in cloud.data.chunks_exact(stride).enumerate() {
+        let get = |f: &PackedElementField| read(f, point).ok_or_else(|| format!("field {} beyond the point", f.name));
+        let opt = |f: Option<&PackedElementField>, default: f64| f.map_or(Ok(default), get);
+        out.push(CloudParticle {
+            x: get(fx)?,
+            y: get(fy)?,
+            p: opt(fp, 0.0)?,
+            id: opt(fid, i as f64)? as u32,
+            kind: Kind::from_code(opt(fkind, 0.0)?),
+        });
+    }
+    Ok(out)
+}
+
+/// One field of one point, as f64; `None` if it lies outside the point or has no numeric type.
+fn read(f: &PackedElementField, point: &[u8]) -> Option<f64> {
+    let at = f.offset as usize;
+    let bytes = |n: usize| point.get(at..at + n);
+    Some(match f.r#type() {
+        NumericType::Uint8 => bytes(1)?[0] as f64,
+        NumericType::Int8 => bytes(1)?[0] as i8 as f64,
+        NumericType::Uint16 => u16::from_le_bytes(bytes(2)?.try_into().ok()?) as f64,
+        NumericType::Int16 => i16::from_le_bytes(bytes(2)?.try_into().ok()?) as f64,
+        NumericType::Uint32 => u32::from_le_bytes(bytes(4)?.try_into().ok()?) as f64,
+        NumericType::Int32 => i32::from_le_bytes(bytes(4)?.try_into().ok()?) as f64,
+        NumericType::Float32 => f32::from_le_bytes(bytes(4)?.try_into().ok()?) as f64,
+        NumericType::Float64 => f64::from_le_bytes(bytes(8)?.try_into().ok()?),
+        NumericType::Unknown => return None,
+    })
 }

@@ -2,6 +2,7 @@
 //! ([`cosim`]), prints what it returns, and maps an error to its exit code in one place.
 
 mod cli;
+mod study_cmd;
 
 use clap::Parser;
 use cli::{BenchWhat, Cli, Cmd};
@@ -95,6 +96,32 @@ fn dispatch(command: Cmd) -> Result<ExitCode, Error> {
             ),
         },
         Cmd::Bench { what } => bench(what)?,
+        Cmd::Study {
+            study,
+            list,
+            print,
+            dry_run,
+            jobs,
+            out,
+            keep_logs,
+            plan,
+            collect,
+            run_point,
+        } => {
+            let args = study_cmd::Args {
+                study,
+                list,
+                print,
+                dry_run,
+                jobs: jobs as usize,
+                out,
+                keep_logs,
+                plan,
+                collect,
+                run_point,
+            };
+            return study_cmd::main(args);
+        }
         Cmd::Node {
             role,
             run,

@@ -4,12 +4,11 @@
 //! too): once for the times of the particle and membrane messages, once to decode only the
 //! messages the panels and the particle paths need, so memory does not grow with the run.
 
-use foxglove::messages::packed_element_field::NumericType;
-use foxglove::messages::{PackedElementField, PointCloud};
+use foxglove::messages::PointCloud;
 use plotters::prelude::*;
 use prost::Message;
 use schemas::particle::Kind;
-use crate::logread::MembraneStateMsg;
+use crate::logread::{cloud_particles as particles, CloudParticle as Particle, MembraneStateMsg};
 use crate::Error;
 use schemas::topics::{FLUID_PARTICLES, MEMBRANE_STATE};
 use std::collections::{BTreeMap, HashMap, HashSet};
@@ -76,15 +75,6 @@ pub struct Picture {
     pub untracked: Vec<u32>,
     pub labelled: bool,
     pub stopped_early: Option<String>,
-}
-
-struct Particle {
-    x: f64,
-    y: f64,
-    p: f64,
-    id: u32,
-    /// `None`: a code that is no kind's (not drawn).
-    kind: Option<Kind>,
 }
 
 enum Topic {
@@ -224,52 +214,9 @@ fn nearest(times: &[f64], t: f64) -> Option<usize> {
     (0..times.len()).min_by(|&a, &b| (times[a] - t).abs().total_cmp(&(times[b] - t).abs()))
 }
 
-/// The particles of a point cloud, reading each field by its declared offset and type (x and y
-/// are needed; without p, kind or id a particle is drawn as fluid at zero pressure, id its index).
-fn particles(cloud: &PointCloud) -> Result<Vec<Particle>, String> {
-    let stride = cloud.point_stride as usize;
-    if stride == 0 {
-        return Err("point stride 0".into());
-    }
-    let field = |name: &str| cloud.fields.iter().find(|f| f.name == name);
-    let (Some(fx), Some(fy)) = (field("x"), field("y")) else {
-        return Err("no x and y fields".into());
-    };
-    let (fp, fid, fkind) = (field("p"), field("id"), field("kind"));
-    let mut out = Vec::with_capacity(cloud.data.len() / stride);
-    for (i, point) in cloud.data.chunks_exact(stride).enumerate() {
-        let get = |f: &PackedElementField| read(f, point).ok_or_else(|| format!("field {} beyond the point", f.name));
-        let opt = |f: Option<&PackedElementField>, default: f64| f.map_or(Ok(default), get);
-        out.push(Particle {
-            x: get(fx)?,
-            y: get(fy)?,
-            p: opt(fp, 0.0)?,
-            id: opt(fid, i as f64)? as u32,
-            kind: Kind::from_code(opt(fkind, 0.0)?),
-        });
-    }
-    Ok(out)
-}
-
-/// One field of one point, as f64; `None` if it lies outside the point or has no numeric type.
-fn read(f: &PackedElementField, point: &[u8]) -> Option<f64> {
-    let at = f.offset as usize;
-    let bytes = |n: usize| point.get(at..at + n);
-    Some(match f.r#type() {
-        NumericType::Uint8 => bytes(1)?[0] as f64,
-        NumericType::Int8 => bytes(1)?[0] as i8 as f64,
-        NumericType::Uint16 => u16::from_le_bytes(bytes(2)?.try_into().ok()?) as f64,
-        NumericType::Int16 => i16::from_le_bytes(bytes(2)?.try_into().ok()?) as f64,
-        NumericType::Uint32 => u32::from_le_bytes(bytes(4)?.try_into().ok()?) as f64,
-        NumericType::Int32 => i32::from_le_bytes(bytes(4)?.try_into().ok()?) as f64,
-        NumericType::Float32 => f32::from_le_bytes(bytes(4)?.try_into().ok()?) as f64,
-        NumericType::Float64 => f64::from_le_bytes(bytes(8)?.try_into().ok()?),
-        NumericType::Unknown => return None,
-    })
-}
 
 /// Register the first font found as plotters' "sans-serif"; false if there is none.
-fn load_font() -> bool {
+pub(crate) fn load_font() -> bool {
     let from_env = std::env::var_os("COSIM_FONT").map(PathBuf::from);
     from_env.into_iter().chain(FONTS.iter().map(PathBuf::from)).any(|path| {
         std::fs::read(path).is_ok_and(|bytes| {

@@ -15,21 +15,28 @@ pub fn fluid_indices(p: &Particles) -> Vec<usize> {
     (0..p.len()).filter(|&i| p.kind[i] == Kind::Fluid).collect()
 }
 
-/// The surge front: the largest x of a fluid particle with at least two fluid neighbours
-/// within 2.1 spacings (isolated splashes do not count), plus half a spacing (the particle's
-/// own extent, so that the front of the column starts at its edge).
+/// The surge front of the particles `p` (spacing `l0`): [`surge_front_of`] their fluid.
 pub fn surge_front(p: &Particles, l0: f64) -> f64 {
-    let fl = fluid_indices(p);
+    let fluid: Vec<[f64; 2]> = fluid_indices(p).into_iter().map(|i| p.position[i]).collect();
+    surge_front_of(&fluid, l0)
+}
+
+/// The surge front: the largest x of a fluid particle (of the positions `fluid`) with at
+/// least two fluid neighbours within 2.1 spacings (isolated splashes do not count), plus half
+/// a spacing (the particle's own extent, so that the front of the column starts at its
+/// edge). Shared by the in-process measurement and the one from a logged run.
+pub fn surge_front_of(fluid: &[[f64; 2]], l0: f64) -> f64 {
     let r2 = (2.1 * l0).powi(2);
     // Candidates from the right: the first with two close fluid neighbours is the front.
-    let mut by_x = fl.clone();
-    by_x.sort_by(|&a, &b| p.position[b][0].total_cmp(&p.position[a][0]));
+    let mut by_x: Vec<usize> = (0..fluid.len()).collect();
+    by_x.sort_by(|&a, &b| fluid[b][0].total_cmp(&fluid[a][0]));
     for &i in &by_x {
-        let xi = p.position[i];
-        let near = fl
+        let xi = fluid[i];
+        let near = fluid
             .iter()
-            .filter(|&&j| {
-                let d = [p.position[j][0] - xi[0], p.position[j][1] - xi[1]];
+            .enumerate()
+            .filter(|&(j, q)| {
+                let d = [q[0] - xi[0], q[1] - xi[1]];
                 j != i && d[0] * d[0] + d[1] * d[1] < r2
             })
             .take(2)
@@ -134,15 +141,60 @@ pub fn dam_break_front(
 /// The bottom-layer sums of the hydrostatic check: over fluid particles with y < l0 (the
 /// bottom at y = 0, the surface at `depth`), (sum p, sum rho g (depth - y), count).
 pub fn bottom_pressure(p: &Particles, l0: f64, rho: f64, g: f64, depth: f64) -> (f64, f64, usize) {
+    let fluid = (0..p.len())
+        .filter(|&i| p.kind[i] == Kind::Fluid)
+        .map(|i| (p.position[i][1], p.pressure[i]));
+    bottom_pressure_of(fluid, l0, rho, g, depth)
+}
+
+/// [`bottom_pressure`] of fluid particles given as (y, p).
+pub fn bottom_pressure_of(
+    fluid: impl Iterator<Item = (f64, f64)>,
+    l0: f64,
+    rho: f64,
+    g: f64,
+    depth: f64,
+) -> (f64, f64, usize) {
     let (mut p_sum, mut ref_sum, mut count) = (0.0, 0.0, 0);
-    for i in 0..p.len() {
-        if p.kind[i] == Kind::Fluid && p.position[i][1] < l0 {
-            p_sum += p.pressure[i];
-            ref_sum += rho * g * (depth - p.position[i][1]);
-            count += 1;
-        }
+    for (y, p) in fluid.filter(|&(y, _)| y < l0) {
+        p_sum += p;
+        ref_sum += rho * g * (depth - y);
+        count += 1;
     }
     (p_sum, ref_sum, count)
+}
+
+/// The bottom-pressure samples of water at rest of depth H, summed up to [`HydrostaticNoise`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct BottomSamples {
+    p_sum: f64,
+    ref_sum: f64,
+    s1: f64,
+    s2: f64,
+    n: usize,
+}
+
+impl BottomSamples {
+    /// One instant's [`bottom_pressure`] sums, with rho g H.
+    pub fn add(&mut self, (p, r, c): (f64, f64, usize), rho_g_h: f64) {
+        self.p_sum += p;
+        self.ref_sum += r;
+        let mean = p / c.max(1) as f64 / rho_g_h;
+        self.s1 += mean;
+        self.s2 += mean * mean;
+        self.n += 1;
+    }
+
+    pub fn noise(&self) -> HydrostaticNoise {
+        let n = self.n.max(1) as f64;
+        let m = self.s1 / n;
+        let var = (self.s2 / n - m * m).max(0.0);
+        HydrostaticNoise {
+            ratio: self.p_sum / self.ref_sum,
+            std_over_rho_g_h: var.sqrt(),
+            samples: self.n,
+        }
+    }
 }
 
 /// Time statistics of the bottom pressure of water at rest of depth H.
@@ -167,26 +219,13 @@ pub fn hydrostatic_noise(
     progress: &mut dyn FnMut(f64, f64),
 ) -> Result<HydrostaticNoise, FluidError> {
     let l0 = fluid.spacing();
-    let (mut p_sum, mut ref_sum) = (0.0, 0.0);
-    let (mut s1, mut s2, mut n) = (0.0, 0.0, 0usize);
+    let mut samples = BottomSamples::default();
     while fluid.time() < t_end - 1e-9 * dt {
         fluid.step(dt)?;
         progress(fluid.time(), t_end);
         if fluid.time() > t_settle {
-            let (p, r, c) = bottom_pressure(fluid.particles(), l0, rho, G, depth);
-            p_sum += p;
-            ref_sum += r;
-            let mean = p / c.max(1) as f64 / (rho * G * depth);
-            s1 += mean;
-            s2 += mean * mean;
-            n += 1;
+            samples.add(bottom_pressure(fluid.particles(), l0, rho, G, depth), rho * G * depth);
         }
     }
-    let m = s1 / n.max(1) as f64;
-    let var = (s2 / n.max(1) as f64 - m * m).max(0.0);
-    Ok(HydrostaticNoise {
-        ratio: p_sum / ref_sum,
-        std_over_rho_g_h: var.sqrt(),
-        samples: n,
-    })
+    Ok(samples.noise())
 }
