@@ -37,7 +37,7 @@ pub struct Metric {
     pub name: String,
     pub measure: Measure,
     /// The reference value (analytic, or measured elsewhere), or `"finest"`: the study's
-    /// point with the most particles, then the most elements, then the most steps. Not given
+    /// point with the most particles, then elements, then steps (of equals the last). Not given
     /// for a measure that is an error against its own reference (front-rms, bottom-noise).
     #[serde(default)]
     pub reference: Option<Reference>,
@@ -113,7 +113,16 @@ impl Reference {
 
 /// Parse a study's text; `source` names it in messages.
 pub fn parse(source: &str, text: &str) -> Result<Study, Error> {
-    let study: Study = toml::from_str(text).map_err(|e| Error::bad_input(format!("{source}: {e}")))?;
+    let bad = |e: String| Error::bad_input(format!("{source}: {e}"));
+    let de = toml::Deserializer::parse(text).map_err(|e| bad(e.to_string()))?;
+    let study: Study = serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        let inner = e.into_inner().to_string();
+        match path.as_str() {
+            "." | "" => bad(inner),
+            _ => bad(format!("`{path}`: {inner}")),
+        }
+    })?;
     check(source, &study)?;
     Ok(study)
 }
