@@ -57,3 +57,33 @@ pub fn text(study: &Study, keys: &[String], rows: &[Row]) -> String {
 pub fn write(path: &Path, study: &Study, keys: &[String], rows: &[Row]) -> Result<(), Error> {
     std::fs::write(path, text(study, keys, rows)).map_err(|e| Error::io(format!("{}: {e}", path.display())))
 }
+
+/// The rows as a Markdown table (for the docs): the varied keys, wall and CPU time,
+/// particles or elements, and each metric's error in percent; the Pareto front's rows marked.
+pub fn markdown(study: &Study, keys: &[String], rows: &[Row], front: &[usize]) -> String {
+    let mut head: Vec<String> = keys.iter().map(|k| format!("`{k}`")).collect();
+    head.extend(["wall s", "CPU s", "particles", "elements"].map(String::from));
+    head.extend(study.metrics.iter().map(|m| format!("{} error %", m.name)));
+    head.push("front".into());
+    let mut out = format!("| {} |\n|{}\n", head.join(" | "), "---|".repeat(head.len()));
+    for (i, r) in rows.iter().enumerate() {
+        let mut cells: Vec<String> = keys
+            .iter()
+            .map(|k| r.keys.iter().find(|(rk, _)| rk == k).map_or("".into(), |(_, v)| v.clone()))
+            .collect();
+        let res = &r.result;
+        cells.push(format!("{:.2}", res.wall_seconds));
+        cells.push(format!("{:.2}", res.cpu_seconds));
+        cells.push(res.particles.to_string());
+        cells.push(res.elements.to_string());
+        for e in &r.errors {
+            cells.push(match e {
+                Some((_, err)) => format!("{:.3}", 100.0 * err),
+                None => format!("({})", res.status),
+            });
+        }
+        cells.push(if front.contains(&i) { "*".into() } else { String::new() });
+        let _ = writeln!(out, "| {} |", cells.join(" | "));
+    }
+    out
+}

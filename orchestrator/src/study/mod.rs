@@ -165,7 +165,8 @@ fn stem(source: &str) -> String {
     crate::scenes::stem(name)
 }
 
-/// Read the plan in `dir` and write `<out>/<name>.csv` and `.png` from the results there.
+/// Read the plan in `dir` and write `<out>/<name>.csv`, `.png` and `.md` (the table in
+/// Markdown) from the results there.
 /// Points without a result yet are left out of both and counted as not done (an error:
 /// the collection is incomplete).
 pub fn collect(dir: &Path, out: &Path, name: &str) -> Result<Outcome, Error> {
@@ -188,7 +189,11 @@ pub fn collect(dir: &Path, out: &Path, name: &str) -> Result<Outcome, Error> {
     csv::write(&csv, &c.study, &keys, &rows)?;
     let png = out.join(format!("{name}.png"));
     plot::draw(&png, &c.study.title, &c.study.metrics, &rows)?;
-    let front = table::pareto(&rows, 0)
+    let on_front = table::pareto(&rows, 0);
+    let md = out.join(format!("{name}.md"));
+    std::fs::write(&md, csv::markdown(&c.study, &keys, &rows, &on_front))
+        .map_err(|e| Error::io(format!("{}: {e}", md.display())))?;
+    let front = on_front
         .into_iter()
         .map(|i| {
             let r = &rows[i];

@@ -41,6 +41,10 @@ pub fn draw(path: &Path, title: &str, metrics: &[Metric], rows: &[Row]) -> Resul
     let labelled = crate::render::load_font();
     let root = BitMapBackend::new(path, size(metrics.len())).into_drawing_area();
     root.fill(&WHITE).map_err(|e| failed(e.to_string()))?;
+    let root = match labelled {
+        true => root.titled(title, ("sans-serif", 20)).map_err(|e| failed(e.to_string()))?,
+        false => root,
+    };
     let panels = root.split_evenly((1, metrics.len().max(1)));
     let mut series: Vec<&str> = Vec::new();
     for r in rows {
@@ -49,7 +53,7 @@ pub fn draw(path: &Path, title: &str, metrics: &[Metric], rows: &[Row]) -> Resul
         }
     }
     for (m, (metric, area)) in metrics.iter().zip(&panels).enumerate() {
-        panel(area, title, metric, m, rows, &series, labelled).map_err(failed)?;
+        panel(area, metric, m, rows, &series, labelled).map_err(failed)?;
     }
     root.present().map_err(|e| failed(e.to_string()))
 }
@@ -67,7 +71,6 @@ fn bounds(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
 
 fn panel(
     area: &DrawingArea<BitMapBackend, plotters::coord::Shift>,
-    title: &str,
     metric: &Metric,
     m: usize,
     rows: &[Row],
@@ -81,13 +84,17 @@ fn panel(
     let mut builder = ChartBuilder::on(area);
     builder.margin(12);
     if labelled {
-        builder.caption(title, ("sans-serif", 18)).x_label_area_size(44).y_label_area_size(72);
+        builder.caption(&metric.name, ("sans-serif", 16)).x_label_area_size(44).y_label_area_size(80);
     }
     let mut chart = builder.build_cartesian_2d(xs.log_scale(), ys.log_scale()).map_err(err)?;
     if labelled {
         chart
             .configure_mesh()
             .x_desc("wall time of the run (s)")
+            .x_labels(6)
+            .y_labels(6)
+            .x_label_formatter(&|v| tick(*v))
+            .y_label_formatter(&|v| format!("{v:.1e}"))
             .y_desc(y_label(metric))
             .label_style(("sans-serif", 13))
             .axis_desc_style(("sans-serif", 14))
@@ -95,6 +102,9 @@ fn panel(
             .map_err(err)?;
     }
     let front: Vec<(f64, f64)> = pareto(rows, m).into_iter().filter_map(|i| point(&rows[i])).collect();
+    chart
+        .draw_series(front.iter().map(|&p| Circle::new(p, 11, BLACK.stroke_width(2))))
+        .map_err(err)?;
     let line = chart
         .draw_series(std::iter::once(PathElement::new(front, BLACK.stroke_width(2))))
         .map_err(err)?;
@@ -104,17 +114,12 @@ fn panel(
     for (k, name) in series.iter().enumerate() {
         let colour = Palette99::pick(k).to_rgba();
         let pts: Vec<(f64, f64)> = rows.iter().filter(|r| r.series == *name).filter_map(point).collect();
-        let style = colour.filled();
-        let drawn = match k % 3 {
-            0 => chart.draw_series(pts.iter().map(|&p| Circle::new(p, 6, style))),
-            1 => chart.draw_series(pts.iter().map(|&p| TriangleMarker::new(p, 8, style))),
-            _ => chart.draw_series(pts.iter().map(|&p| Cross::new(p, 6, colour.stroke_width(3)))),
-        }
-        .map_err(err)?;
+        let shape = k % 3;
+        let drawn = chart
+            .draw_series(pts.iter().map(|&p| marker(p, shape, colour)))
+            .map_err(err)?;
         if labelled {
-            drawn
-                .label(name.to_string())
-                .legend(move |(x, y)| Circle::new((x + 8, y), 5, colour.filled()));
+            drawn.label(name.to_string()).legend(move |(x, y)| marker((x + 8, y), shape, colour));
         }
     }
     if labelled {
@@ -128,4 +133,22 @@ fn panel(
             .map_err(err)?;
     }
     Ok(())
+}
+
+/// The marker of a series: a filled circle, a filled triangle or a cross, by `shape`.
+fn marker<DB: DrawingBackend, C: Clone + 'static>(at: C, shape: usize, colour: RGBAColor) -> DynElement<'static, DB, C> {
+    match shape {
+        0 => Circle::new(at, 6, colour.filled()).into_dyn(),
+        1 => TriangleMarker::new(at, 8, colour.filled()).into_dyn(),
+        _ => Cross::new(at, 6, colour.stroke_width(3)).into_dyn(),
+    }
+}
+
+/// A tick label: three significant digits, no trailing zeros (`10`, `2.5`, `0.0125`).
+fn tick(v: f64) -> String {
+    let s = format!("{:.*}", (2 - v.abs().log10().floor() as i32).max(0) as usize, v);
+    match s.contains('.') {
+        true => s.trim_end_matches('0').trim_end_matches('.').to_string(),
+        false => s,
+    }
 }

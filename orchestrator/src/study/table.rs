@@ -55,13 +55,26 @@ fn series_name(study: &Study, p: &Point) -> String {
     let parts: Vec<String> = study
         .series
         .iter()
-        .map(|k| format!("{}={}", short_key(k), p.get(k).unwrap_or("(base)")))
+        .map(|k| {
+            let v = p.get(k).map(String::from).or_else(|| scene_value(&p.scene_toml, k));
+            format!("{}={}", short_key(k), v.as_deref().unwrap_or("?"))
+        })
         .collect();
     if parts.is_empty() {
         "all points".into()
     } else {
         parts.join(" ")
     }
+}
+
+/// The value of the dotted `key` in a resolved scene (a key the point does not vary).
+fn scene_value(scene_toml: &str, key: &str) -> Option<String> {
+    let table: toml::Table = toml::from_str(scene_toml).ok()?;
+    let mut v = table.get(key.split('.').next()?)?;
+    for part in key.split('.').skip(1) {
+        v = v.get(part)?;
+    }
+    Some(super::grid::value_text(v))
 }
 
 /// `fluid.solver` -> `solver`: the last part of a key, for legends.
