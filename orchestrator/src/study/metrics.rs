@@ -161,8 +161,11 @@ fn amplitude_kept(t: &[f64], a: &[f64]) -> Result<f64, String> {
     Ok((last / first).powf(1.0 / (c.len() - 2).max(1) as f64))
 }
 
-/// The fluid particles (x, y, p) of every logged point cloud, with its time.
-fn clouds(log: &LogFile) -> Result<Vec<(f64, Vec<(f64, f64, f64)>)>, String> {
+/// A logged point cloud's time and its fluid particles (x, y, p).
+type Cloud = (f64, Vec<(f64, f64, f64)>);
+
+/// The fluid particles of every logged point cloud, with its time.
+fn clouds(log: &LogFile) -> Result<Vec<Cloud>, String> {
     let mut out = Vec::new();
     log.each_message(&[topics::FLUID_PARTICLES], |_, t, data| {
         let cloud = foxglove::messages::PointCloud::decode(data).map_err(|e| format!("particles at t = {t}: {e}"))?;
