@@ -182,8 +182,8 @@ pub fn collect(dir: &Path, out: &Path, name: &str) -> Result<Outcome, Error> {
         )));
     }
     let results: Vec<run::PointResult> = c.results.into_iter().flatten().collect();
-    let rows = table::rows(&c.study, &c.points, &results);
     let keys = varied(&c.points);
+    let rows = table::rows(&c.study, &keys, &c.points, &results);
     std::fs::create_dir_all(out).map_err(|e| Error::io(format!("{}: {e}", out.display())))?;
     let csv = out.join(format!("{name}.csv"));
     csv::write(&csv, &c.study, &keys, &rows)?;

@@ -8,6 +8,8 @@ use super::spec::{Reference, Study};
 /// One row: a point, what it gave, and its errors by metric (in the study's order).
 #[derive(Debug, Clone)]
 pub struct Row {
+    /// Every varied key of the study with its value here (the scene's where this point
+    /// does not vary it).
     pub keys: Vec<(String, String)>,
     pub series: String,
     pub result: PointResult,
@@ -18,7 +20,7 @@ pub struct Row {
 /// The rows of `points` with their `results` (in the same order): errors computed, the
 /// finest point (most particles, then elements, then steps, among those that ran) the
 /// reference of every metric that asks for it.
-pub fn rows(study: &Study, points: &[Point], results: &[PointResult]) -> Vec<Row> {
+pub fn rows(study: &Study, keys: &[String], points: &[Point], results: &[PointResult]) -> Vec<Row> {
     let finest = results
         .iter()
         .filter(|r| r.ok())
@@ -41,7 +43,7 @@ pub fn rows(study: &Study, points: &[Point], results: &[PointResult]) -> Vec<Row
                 })
                 .collect();
             Row {
-                keys: p.keys.clone(),
+                keys: keys.iter().map(|k| (k.clone(), value(p, k).unwrap_or_default())).collect(),
                 series: series_name(study, p),
                 result: r.clone(),
                 errors,
@@ -55,16 +57,18 @@ fn series_name(study: &Study, p: &Point) -> String {
     let parts: Vec<String> = study
         .series
         .iter()
-        .map(|k| {
-            let v = p.get(k).map(String::from).or_else(|| scene_value(&p.scene_toml, k));
-            format!("{}={}", short_key(k), v.as_deref().unwrap_or("?"))
-        })
+        .map(|k| format!("{}={}", short_key(k), value(p, k).as_deref().unwrap_or("?")))
         .collect();
     if parts.is_empty() {
         "all points".into()
     } else {
         parts.join(" ")
     }
+}
+
+/// The value of `key` at point `p`: varied, or its scene's.
+fn value(p: &Point, key: &str) -> Option<String> {
+    p.get(key).map(String::from).or_else(|| scene_value(&p.scene_toml, key))
 }
 
 /// The value of the dotted `key` in a resolved scene (a key the point does not vary).
