@@ -8,6 +8,7 @@ use crate::Error;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::os::unix::process::CommandExt;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -72,6 +73,9 @@ pub fn run_point(exe: &Path, dir: &Path, keep_log: bool) -> Result<PointResult, 
     let log = dir.join(LOG_FILE);
     let (timing, stderr) = spawn_timed(exe, dir, &log)?;
     if let Some(signal) = crate::stop::requested() {
+        if !keep_log {
+            std::fs::remove_file(&log).ok();
+        }
         return Err(Error::Interrupted {
             signal,
             failure: crate::Failure {
@@ -123,7 +127,10 @@ fn spawn_timed(exe: &Path, dir: &Path, log: &Path) -> Result<(Timing, String), E
     let stderr_file =
         std::fs::File::create(&stderr_path).map_err(|e| Error::io(format!("{}: {e}", stderr_path.display())))?;
     let started = Instant::now();
+    // Its own process group: a terminal's Ctrl-C reaches the study alone, which passes it on
+    // once (a second signal would stop the run without waiting for its step).
     let child = Command::new(exe)
+        .process_group(0)
         .arg("run")
         .arg(dir.join(SCENE_FILE))
         .arg("--out")
