@@ -79,11 +79,18 @@ pub fn markdown(study: &Study, keys: &[String], rows: &[Row], front: &[usize]) -
         for e in &r.errors {
             cells.push(match e {
                 Some((_, err)) => format!("{:.3}", 100.0 * err),
-                None => format!("({})", res.status),
+                None => format!("failed: {}", short_status(&res.status)),
             });
         }
         cells.push(if front.contains(&i) { "*".into() } else { String::new() });
         let _ = writeln!(out, "| {} |", cells.join(" | "));
     }
     out
+}
+
+/// A failed point's reason for a table cell: the run's error without the command's prefix
+/// and without where its log is.
+fn short_status(status: &str) -> &str {
+    let why = status.split_once("cosim: error: ").map_or(status, |(_, w)| w);
+    why.split(" (the log up to there").next().unwrap_or(why)
 }

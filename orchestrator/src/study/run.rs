@@ -95,7 +95,8 @@ pub fn run_point(exe: &Path, dir: &Path, keep_log: bool) -> Result<PointResult, 
     };
     if timing.code != Some(0) {
         let why = stderr.lines().rfind(|l| !l.trim().is_empty()).unwrap_or("no message");
-        result.status = format!("run failed (exit {:?}): {why}", timing.code);
+        let exit = timing.code.map_or("by a signal".to_string(), |c| format!("with {c}"));
+        result.status = format!("run failed (exit {exit}): {why}");
     } else {
         match metrics::measure(&log, &metrics.metrics) {
             Ok(m) => {
