@@ -1,5 +1,6 @@
 //! Particle count and fluid mass never change; the result does not depend on the number of
-//! threads (positions, velocities and pressures equal bit for bit on 1 and 2 threads).
+//! threads (positions, velocities and pressures equal bit for bit on 1 and 2 threads, and on 1
+//! to 4 threads where the pressure solve runs in parallel parts).
 
 mod common;
 use common::*;
@@ -28,13 +29,20 @@ fn bits(v: &[[f64; 2]]) -> Vec<[u64; 2]> {
 }
 
 fn run_on(threads: usize, solver: &str, steps: usize) -> fluid_node::FluidState {
+    run_with(threads, &[&format!("fluid.solver=\"{solver}\"")], steps).0
+}
+
+/// The state after `steps` steps on `threads` threads, and the most pressure unknowns of a step.
+fn run_with(threads: usize, overrides: &[&str], steps: usize) -> (fluid_node::FluidState, usize) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| {
-        let (scene, mut f) = fluid(DAM, &[&format!("fluid.solver=\"{solver}\"")]);
+        let (scene, mut f) = fluid(DAM, overrides);
+        let mut unknowns = 0;
         for _ in 0..steps {
-            f.step(scene.time.dt).unwrap_or_else(|e| panic!("{solver}: {e}"));
+            let d = f.step(scene.time.dt).unwrap_or_else(|e| panic!("{overrides:?}: {e}"));
+            unknowns = unknowns.max(d.unknowns);
         }
-        f.save()
+        (f.save(), unknowns)
     })
 }
 
@@ -84,6 +92,30 @@ fn one_and_two_threads_give_identical_results() {
         );
         let p = |s: &fluid_node::FluidState| s.particles.pressure.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
         assert_eq!(p(&a), p(&b), "{solver}: pressures differ");
+    }
+}
+
+/// At a/50 (5000 fluid particles) the pressure system has several parts, so the solve's
+/// iterations run on as many workers as the pool has: 1, 2, 3 and 4 threads give the same bits,
+/// with each preconditioner.
+#[test]
+fn one_to_four_threads_give_identical_results_with_a_parallel_solve() {
+    for pre in ["gauss-seidel", "ic0"] {
+        let pre = format!("fluid.preconditioner=\"{pre}\"");
+        let overrides = ["fluid.spacing=0.002", pre.as_str()];
+        let (one, unknowns) = run_with(1, &overrides, 12);
+        let parts = 1 << fluid_node::pressure::ordering::depth(unknowns);
+        assert!(parts >= 2, "{unknowns} unknowns: one part, the solve would not be parallel");
+        for threads in 2..=4 {
+            let (other, _) = run_with(threads, &overrides, 12);
+            assert!(other.time > 0.0119, "the run advanced");
+            assert_eq!(
+                bits(&one.particles.position),
+                bits(&other.particles.position),
+                "{pre}: positions differ on {threads} threads"
+            );
+            assert_eq!(one, other, "{pre}: the state differs on {threads} threads");
+        }
     }
 }
 

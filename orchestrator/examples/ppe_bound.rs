@@ -71,7 +71,7 @@ fn main() {
             for _ in 0..20 {
                 let mut p = vec![0.0; n];
                 let t = Instant::now();
-                let report = pcg(&a, &b, &mut p, &opts, [0, 0]);
+                let report = pcg(&a, &b, &mut p, &opts, &parts);
                 best = best.min(t.elapsed().as_secs_f64());
                 iterations = report.iterations;
             }

@@ -173,7 +173,7 @@ impl<S: Scheme> Mps<S> {
         let prm = &self.params;
         let mut p: Vec<f64> = sys.unknowns.iter().map(|&i| self.particles.pressure[i as usize]).collect();
         let opts = SolveOptions::new(prm.tolerance, prm.max_iterations).preconditioner(prm.preconditioner);
-        let rep = pcg(&sys.a, &sys.b, &mut p, &opts, sys.split);
+        let rep = pcg(&sys.a, &sys.b, &mut p, &opts, &sys.parts);
         acc.iterations += rep.iterations;
         acc.max_iterations = acc.max_iterations.max(rep.iterations);
         acc.residual = acc.residual.max(rep.residual);

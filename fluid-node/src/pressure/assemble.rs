@@ -1,8 +1,8 @@
 //! The pressure equation of a particle cloud: A p = b with A = -<Lap> + rho alpha / h^2 over
 //! the particles that carry a pressure and are not on the free surface.
 
-use super::csr::{Csr, CsrError};
-use super::ordering::dissect;
+use super::csr::{map_chunks, Csr, CsrError, PAR_N_SETUP};
+use super::ordering::{dissect, Parts};
 use crate::cells::CHUNK;
 use crate::kernel::beyond;
 use crate::mps::{Scheme, SourceInput};
@@ -16,11 +16,11 @@ const NONE: u32 = u32::MAX;
 pub struct System {
     pub a: Csr,
     pub b: Vec<f64>,
-    /// The particle of each unknown, numbered in cell order within the two halves and the
-    /// separator of [`dissect`].
+    /// The particle of each unknown, numbered in cell order within the parts and separators
+    /// of [`dissect`].
     pub unknowns: Vec<u32>,
-    /// The sizes of the two halves (see [`super::pcg`]).
-    pub split: [usize; 2],
+    /// The dissection tree the sweeps run in (see [`super::pcg`]).
+    pub parts: Parts,
     /// Whether each unknown's row couples to a free-surface particle (p = 0).
     pub touches: Vec<bool>,
 }
@@ -59,16 +59,16 @@ pub fn assemble<S: Scheme>(
         .copied()
         .filter(|&i| pressured[i as usize] && !dirichlet[i as usize])
         .collect();
-    let (unknowns, split) = dissect(&candidates, s.pos, s.reference.re_lap, s.domain.periodic_x.is_some());
+    let (unknowns, parts) = dissect(&candidates, s.pos, s.reference.re_lap, s.domain.periodic_x.is_some());
     let mut unknown_of = vec![NONE; n];
     for (u, &i) in unknowns.iter().enumerate() {
         unknown_of[i as usize] = u as u32;
     }
     /// Row lengths, columns, values, touches-the-surface flags, ghost terms of a chunk.
     type Chunk = (Vec<u32>, Vec<u32>, Vec<f64>, Vec<bool>, Vec<f64>);
-    let chunks: Vec<Chunk> = unknowns
-        .par_chunks(ROWS)
-        .map(|chunk| {
+    let par = unknowns.len() >= PAR_N_SETUP;
+    let chunks: Vec<Chunk> = map_chunks(unknowns.len().div_ceil(ROWS), par, |c| {
+            let chunk = &unknowns[c * ROWS..((c + 1) * ROWS).min(unknowns.len())];
             let cap = chunk.iter().map(|&i| s.nb.of(i as usize).len() + 1).sum();
             let (mut len, mut cols, mut vals) = (
                 Vec::with_capacity(chunk.len()),
@@ -90,8 +90,7 @@ pub fn assemble<S: Scheme>(
                 ghost.push(row.ghost);
             }
             (len, cols, vals, touches, ghost)
-        })
-        .collect();
+        });
     let nnz: usize = chunks.iter().map(|c| c.1.len()).sum();
     let (mut row_start, mut col, mut val) = (
         Vec::with_capacity(unknowns.len() + 1),
@@ -111,12 +110,12 @@ pub fn assemble<S: Scheme>(
         ghost.extend_from_slice(&g);
     }
     let a = Csr::from_parts(unknowns.len(), row_start, col, val)?;
-    let b: Vec<f64> = unknowns
-        .par_iter()
-        .zip(ghost.par_iter())
-        .with_min_len(CHUNK)
-        .map(|(&i, &gh)| scheme.source(i as usize, s) + gh)
-        .collect();
+    let source = |(&i, &gh): (&u32, &f64)| scheme.source(i as usize, s) + gh;
+    let b: Vec<f64> = if par {
+        unknowns.par_iter().zip(ghost.par_iter()).with_min_len(CHUNK).map(source).collect()
+    } else {
+        unknowns.iter().zip(&ghost).map(source).collect()
+    };
     if let Some(u) = b.iter().position(|v| !v.is_finite()) {
         return Err(AssembleError::NonFiniteSource {
             index: unknowns[u] as usize,
@@ -126,7 +125,7 @@ pub fn assemble<S: Scheme>(
         a,
         b,
         unknowns,
-        split,
+        parts,
         touches,
     })
 }

@@ -130,6 +130,24 @@ impl Csr {
         });
     }
 
+    /// r = b - A x, rows in parallel from [`PAR_N_SETUP`] rows (the same bits either way).
+    pub(super) fn residual(&self, b: &[f64], x: &[f64], r: &mut [f64]) {
+        check_dims("Csr::residual", ("b", b.len()), ("x", x.len()), "matrix", self.n);
+        check_dims("Csr::residual", ("r", r.len()), ("x", x.len()), "matrix", self.n);
+        let rows = |(c, out): (usize, &mut [f64])| {
+            for (k, ri) in out.iter_mut().enumerate() {
+                let i = c * ROW_CHUNK + k;
+                let e = self.row(i);
+                *ri = b[i] - row_dot(&self.col[e.clone()], &self.val[e], x);
+            }
+        };
+        if self.n >= PAR_N_SETUP {
+            r.par_chunks_mut(ROW_CHUNK).enumerate().for_each(rows);
+        } else {
+            r.chunks_mut(ROW_CHUNK).enumerate().for_each(rows);
+        }
+    }
+
     /// The largest asymmetry |a_ij - a_ji| relative to the largest entry (a test helper).
     pub fn asymmetry(&self) -> f64 {
         let mut worst = 0.0f64;
@@ -164,27 +182,54 @@ pub(super) fn check_dims(at: &str, (x, nx): (&str, usize), (y, ny): (&str, usize
     );
 }
 
-/// sum_e val[e] x[col[e]] over one row's entries, in column order. Callers pass a row of a
-/// [`Csr`] or a [`Factor`] and an `x` of at least its dimension.
+/// sum_e val[e] x[col[e]] over one row's entries. Callers pass a row of a [`Csr`] and an `x`
+/// of at least its dimension.
 #[inline(always)]
 pub(super) fn row_dot(cols: &[u32], vals: &[f64], x: &[f64]) -> f64 {
-    let mut s = 0.0;
-    for (&c, &v) in cols.iter().zip(vals) {
-        debug_assert!((c as usize) < x.len());
-        // SAFETY: a Csr's columns are below its dimension (checked by Csr::from_parts), a
-        // Factor's are columns of the Csr it was made from, and every public entry point
-        // (Csr::mul, Factor::apply, pcg) checks that x has that dimension.
-        s += v * unsafe { *x.get_unchecked(c as usize) };
+    debug_assert!(cols.iter().all(|&c| (c as usize) < x.len()));
+    // SAFETY: a Csr's columns are below its dimension (checked by Csr::from_parts), and every
+    // public entry point (Csr::mul, Factor::apply, pcg) checks that x has that dimension.
+    unsafe { gather_dot(cols, vals, x.as_ptr()) }
+}
+
+/// sum_e val[e] x[col[e]] in four interleaved partial sums, added in a fixed order: the rows
+/// are short (~40 entries), and one running sum would make each addition wait for the last.
+///
+/// # Safety
+/// `x` points at values, initialised and not written by another thread meanwhile, at every
+/// index in `cols`.
+#[inline(always)]
+pub(super) unsafe fn gather_dot(cols: &[u32], vals: &[f64], x: *const f64) -> f64 {
+    let (c4, v4) = (cols.chunks_exact(4), vals.chunks_exact(4));
+    let (cr, vr) = (c4.remainder(), v4.remainder());
+    let mut s = [0.0f64; 4];
+    // SAFETY: the caller's contract.
+    let at = |c: u32| unsafe { *x.add(c as usize) };
+    for (c, v) in c4.zip(v4) {
+        s[0] += v[0] * at(c[0]);
+        s[1] += v[1] * at(c[1]);
+        s[2] += v[2] * at(c[2]);
+        s[3] += v[3] * at(c[3]);
     }
-    s
+    for (&c, &v) in cr.iter().zip(vr) {
+        s[0] += v * at(c);
+    }
+    (s[0] + s[1]) + (s[2] + s[3])
+}
+
+/// `f(c)` for the chunks c in 0..chunks, in parallel if `par`, the results in chunk order (the
+/// same either way: `par` is a matter of speed only).
+pub(super) fn map_chunks<T: Send>(chunks: usize, par: bool, f: impl Fn(usize) -> T + Sync + Send) -> Vec<T> {
+    if par {
+        (0..chunks).into_par_iter().map(f).collect()
+    } else {
+        (0..chunks).map(f).collect()
+    }
 }
 
 /// The largest off-diagonal magnitude of each row (rows in parallel).
 pub fn max_off(a: &Csr) -> Vec<f64> {
-    (0..a.n)
-        .into_par_iter()
-        .with_min_len(ROW_CHUNK)
-        .map(|i| {
+    let row = |i: usize| {
             let (lo, hi) = (a.row_start[i], a.row_start[i + 1]);
             let mut m = 0.0f64;
             for (&c, &v) in a.col[lo..hi].iter().zip(&a.val[lo..hi]) {
@@ -195,9 +240,17 @@ pub fn max_off(a: &Csr) -> Vec<f64> {
                 }
             }
             m
-        })
-        .collect()
+    };
+    if a.n >= PAR_N_SETUP {
+        (0..a.n).into_par_iter().with_min_len(ROW_CHUNK).map(row).collect()
+    } else {
+        (0..a.n).map(row).collect()
+    }
 }
+
+/// Set-up passes (over rows or unknowns) go parallel from this many rows: below, a parallel
+/// loop costs more than it saves, and on a busy machine a stolen task can wait for a CPU.
+pub(super) const PAR_N_SETUP: usize = 4096;
 
 /// The larger of two magnitudes (no NaN: a plain compare, cheaper than f64::max).
 #[inline(always)]

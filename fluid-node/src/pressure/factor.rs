@@ -1,25 +1,31 @@
 //! The preconditioners: IC(0) of the sparsified matrix, or symmetric Gauss-Seidel, as a
 //! lower-triangular factor swept in two parallel parts and a separator.
 
-use super::csr::{check_dims, max2, max_off, Csr, ROW_CHUNK};
+use super::csr::{check_dims, gather_dot, map_chunks, max2, max_off, Csr, PAR_N_SETUP, ROW_CHUNK};
+use super::ordering::Parts;
 use rayon::prelude::*;
+use std::borrow::Cow;
 pub use schemas::fluid_scene::Preconditioner;
 
-/// The lower-triangular factor L of a preconditioner M = L L^T, on (part of) the
-/// lower-triangle pattern of A: IC(0) (A ~ L L^T) or symmetric Gauss-Seidel (see
-/// [`Preconditioner`]).
-#[derive(Debug, Clone, Default)]
-pub struct Factor {
+/// A preconditioner M = L L^T swept by rows: F's strict lower triangle forward, its strict upper
+/// triangle backward. Symmetric Gauss-Seidel sweeps A's own rows (F = A, L = (D + A_L) D^-1/2),
+/// IC(0) the rows of L + L^T of the sparsified A (see [`Preconditioner`]). Row-wise both ways,
+/// so each node of the [`Parts`] writes only its own unknowns and its sums are fixed.
+#[derive(Debug, Clone)]
+pub struct Factor<'a> {
     pub(super) n: usize,
-    pub(super) row_start: Vec<usize>,
-    /// Columns < i, sorted, then the diagonal last.
-    pub(super) col: Vec<u32>,
-    pub(super) val: Vec<f64>,
+    mat: Cow<'a, Csr>,
+    /// Per row: the end of its entries left of the diagonal, the start of those right of it.
+    lower_end: Vec<usize>,
+    upper_start: Vec<usize>,
+    /// 1 / F_ii (a replaced pivot where it is not positive).
+    inv: Vec<f64>,
+    /// Gauss-Seidel's backward sweep is z_i = w_i - (sum_{j>i} F_ij z_j) / F_ii.
+    scaled: bool,
     /// Pivots that had to be replaced (not positive): 0 for M-matrices.
     pub modified_pivots: usize,
-    /// [n0, n1]: rows 0..n0 and n0..n0+n1 are two parts with no coupling between them (the
-    /// rest, the separator, couples to both): the parts are factorised and solved in parallel.
-    pub(super) split: [usize; 2],
+    /// The nodes the sweeps run in (fitted to the matrix: one part if the given ones did not).
+    pub(super) parts: Parts,
 }
 
 /// The entries of L from global index `base` on: `val[e - base]`.
@@ -83,9 +89,7 @@ fn lower(a: &Csr, theta: f64, max_off: &[f64]) -> (Vec<usize>, Vec<u32>, Vec<f64
     // By fixed chunks of rows in parallel, then joined in order.
     /// A chunk's row lengths, columns, values and diagonals.
     type Rows = (Vec<u32>, Vec<u32>, Vec<f64>, Vec<f64>);
-    let parts: Vec<Rows> = (0..n.div_ceil(ROW_CHUNK))
-        .into_par_iter()
-        .map(|c| {
+    let parts: Vec<Rows> = map_chunks(n.div_ceil(ROW_CHUNK), n >= PAR_N_SETUP, |c| {
             let rows = c * ROW_CHUNK..((c + 1) * ROW_CHUNK).min(n);
             let nnz = a.row_start[rows.end] - a.row_start[rows.start];
             let (mut len, mut col, mut val, mut diag) = (
@@ -116,8 +120,7 @@ fn lower(a: &Csr, theta: f64, max_off: &[f64]) -> (Vec<usize>, Vec<u32>, Vec<f64
                 len.push((col.len() - start) as u32);
             }
             (len, col, val, diag)
-        })
-        .collect();
+        });
     let nnz = parts.iter().map(|p| p.1.len()).sum();
     let mut row_start = Vec::with_capacity(n + 1);
     let (mut col, mut val, mut diag) = (Vec::with_capacity(nnz), Vec::with_capacity(nnz), Vec::with_capacity(n));
@@ -133,186 +136,240 @@ fn lower(a: &Csr, theta: f64, max_off: &[f64]) -> (Vec<usize>, Vec<u32>, Vec<f64
     (row_start, col, val, diag)
 }
 
-/// `split` if it holds for the lower pattern (no entry of rows n0..n0+n1 in columns below
-/// n0), else none.
-fn checked_split(row_start: &[usize], col: &[u32], split: [usize; 2]) -> [usize; 2] {
-    let n = row_start.len() - 1;
-    let holds = split[0] + split[1] <= n
-        && (split[0]..split[0] + split[1]).all(|i| {
-            col[row_start[i]..row_start[i + 1]]
-                .iter()
-                .all(|&c| c as usize >= split[0])
-        });
-    if holds {
-        split
-    } else {
-        [0, 0]
-    }
-}
-
-impl Factor {
+impl<'a> Factor<'a> {
     /// IC(0) of A.
-    pub fn new(a: &Csr) -> Factor {
-        Factor::sparsified(a, 0.0, [0, 0])
+    pub fn new(a: &'a Csr) -> Factor<'a> {
+        Factor::sparsified(a, 0.0, &Parts::whole(a.n))
     }
 
     /// The factor `kind` of A (`max_off`: see [`Factor::sparsified_with`]; only IC(0) reads it).
-    pub fn of(a: &Csr, kind: Preconditioner, split: [usize; 2], max_off: &[f64]) -> Factor {
+    pub fn of(a: &'a Csr, kind: Preconditioner, parts: &Parts, max_off: &[f64]) -> Factor<'a> {
         match kind {
-            Preconditioner::GaussSeidel => Factor::gauss_seidel(a, split),
-            Preconditioner::Ic0 => Factor::sparsified_with(a, IC_DROP, split, max_off),
+            Preconditioner::GaussSeidel => Factor::gauss_seidel(a, parts),
+            Preconditioner::Ic0 => Factor::sparsified_with(a, IC_DROP, parts, max_off),
         }
     }
 
     /// Symmetric Gauss-Seidel, M = (D + A_L) D^-1 (D + A_L)^T with D the diagonal and A_L the
-    /// strict lower triangle of A: L = (D + A_L) D^-1/2, a scaling of A's own entries, so the
-    /// set-up costs one pass over the lower triangle where IC(0) costs a factorisation; the
-    /// iteration counts of both are compared in docs/fluid.md. Positive definite for any SPD A.
-    pub fn gauss_seidel(a: &Csr, split: [usize; 2]) -> Factor {
-        let (row_start, col, mut val, diag_a) = lower(a, 0.0, &[]);
+    /// strict lower triangle of A: swept on A's own rows (nothing is copied), so the set-up is
+    /// one pass to find the diagonals where IC(0) costs a factorisation; the iteration counts of
+    /// both are compared in docs/fluid.md. Positive definite for any SPD A.
+    pub fn gauss_seidel(a: &'a Csr, parts: &Parts) -> Factor<'a> {
+        let (lower_end, upper_start) = diagonals(a);
         // A's diagonal is positive where A is definite; a pivot that is not is replaced, as in
         // IC(0).
         let mut modified = 0;
-        let root: Vec<f64> = diag_a
-            .iter()
-            .map(|&d| {
+        let inv = (0..a.n)
+            .map(|i| {
+                let d = pivot(a, &lower_end, &upper_start, i);
                 if d > 0.0 && d.is_finite() {
-                    d.sqrt()
+                    1.0 / d
                 } else {
                     modified += 1;
-                    d.abs().max(f64::MIN_POSITIVE).sqrt()
+                    1.0 / d.abs().max(f64::MIN_POSITIVE)
                 }
             })
             .collect();
-        let inverse: Vec<f64> = root.iter().map(|r| 1.0 / r).collect();
-        for i in 0..a.n {
-            let hi = row_start[i + 1] - 1;
-            for e in row_start[i]..hi {
-                val[e] *= inverse[col[e] as usize];
-            }
-            val[hi] = root[i];
-        }
-        let split = checked_split(&row_start, &col, split);
-        Factor {
-            n: a.n,
-            row_start,
-            col,
-            val,
-            modified_pivots: modified,
-            split,
-        }
+        Factor::with(Cow::Borrowed(a), (lower_end, upper_start), inv, modified, true, fitted(a, parts))
     }
 
     /// IC(0) of a sparsified A: an off-diagonal a_ij is kept if |a_ij| >= theta max(m_i, m_j),
     /// m_i the largest off-diagonal magnitude of row i (a symmetric rule), and the dropped ones
     /// are added to the diagonal, so that every row sum is kept (Gustafsson's compensation: the
     /// sparsified matrix is still a diagonally dominant M-matrix where A is). theta = 0 is
-    /// plain IC(0) of A.
-    ///
-    /// `split` = [n0, n1]: rows 0..n0 and n0..n0+n1 have no entries coupling them (see
-    /// the struct); [0, 0] for none.
-    pub fn sparsified(a: &Csr, theta: f64, split: [usize; 2]) -> Factor {
+    /// plain IC(0) of A. The nodes of `parts` of one height are factorised in parallel.
+    pub fn sparsified(a: &Csr, theta: f64, parts: &Parts) -> Factor<'a> {
         let max_off = if theta > 0.0 { max_off(a) } else { Vec::new() };
-        Factor::sparsified_with(a, theta, split, &max_off)
+        Factor::sparsified_with(a, theta, parts, &max_off)
     }
 
     /// [`Factor::sparsified`] with the rows' largest off-diagonal magnitudes given ([`max_off`];
     /// may be empty if theta = 0).
-    pub fn sparsified_with(a: &Csr, theta: f64, split: [usize; 2], max_off: &[f64]) -> Factor {
+    pub fn sparsified_with(a: &Csr, theta: f64, parts: &Parts, max_off: &[f64]) -> Factor<'a> {
         let n = a.n;
         let (row_start, col, mut val, diag_a) = lower(a, theta, max_off);
-        let split = checked_split(&row_start, &col, split);
+        let parts = fitted(a, parts);
         let part = Part {
             row_start: &row_start,
             col: &col,
             diag_a: &diag_a,
         };
-        let (e0, e1) = (row_start[split[0]], row_start[split[0] + split[1]]);
-        let (both, _) = val.split_at_mut(e1);
-        let (v0, v1) = both.split_at_mut(e0);
-        let (m0, m1) = rayon::join(
-            || part.factor(0..split[0], v0, 0),
-            || part.factor(split[0]..split[0] + split[1], v1, e0),
-        );
-        let modified = m0 + m1 + part.factor(split[0] + split[1]..n, &mut val, 0);
+        let mut modified = 0;
+        for level in &parts.levels {
+            // The subtrees of one height are disjoint: each node's entries, and those its rows
+            // read, lie in its subtree's slice of `val`.
+            let mut slices = Vec::with_capacity(level.len());
+            let mut rest: &mut [f64] = &mut val;
+            let mut at = 0;
+            for node in &parts.nodes[level.clone()] {
+                let (lo, hi) = (row_start[node.sub.start], row_start[node.sub.end]);
+                let (_, tail) = std::mem::take(&mut rest).split_at_mut(lo - at);
+                let (mine, tail) = tail.split_at_mut(hi - lo);
+                slices.push((node.own.clone(), mine, lo));
+                rest = tail;
+                at = hi;
+            }
+            let factor = |(rows, v, base): (std::ops::Range<usize>, &mut [f64], usize)| part.factor(rows, v, base);
+            modified += if n >= PAR_N_SETUP {
+                slices.into_par_iter().map(factor).sum::<usize>()
+            } else {
+                slices.into_iter().map(factor).sum::<usize>()
+            };
+        }
+        let sym = symmetric(n, &row_start, &col, &val);
+        let (lower_end, upper_start) = diagonals(&sym);
+        let inv = (0..n).map(|i| 1.0 / pivot(&sym, &lower_end, &upper_start, i)).collect();
+        // L's pattern is within A's, so the parts that fit A fit it.
+        Factor::with(Cow::Owned(sym), (lower_end, upper_start), inv, modified, false, parts)
+    }
+
+    fn with(
+        mat: Cow<'a, Csr>,
+        (lower_end, upper_start): (Vec<usize>, Vec<usize>),
+        inv: Vec<f64>,
+        modified: usize,
+        scaled: bool,
+        parts: Parts,
+    ) -> Factor<'a> {
         Factor {
-            n,
-            row_start,
-            col,
-            val,
+            n: mat.n,
+            mat,
+            lower_end,
+            upper_start,
+            inv,
+            scaled,
             modified_pivots: modified,
-            split,
+            parts,
         }
     }
 
-    // `sweeps_in_bounds`: the sweeps below read z[c - zoff] unchecked for the columns c of
-    // rows `rows`. Their callers pass (0..n0, z[..n0], 0), (n0..n0 + n1, z[n0..n0 + n1], n0) or
-    // (any rows, all of z, 0). A row's columns are at most its own index (a lower factor) and
-    // at least 0, so the first and last cases are in bounds with z of the dimension
-    // (`Factor::apply` and `Lanes::new` check it); rows of the second part have no column
-    // below n0 (`checked_split` keeps a split only if that holds, else none).
+    // `sweeps_in_bounds`: the sweeps read z[c] for the columns c of the swept rows, which are
+    // columns of a `Csr` and so below n; their callers pass a z of n values.
 
-    /// L y = r over rows `rows`, z holding rows zoff.. (every row they reference).
-    pub(super) fn forward(&self, rows: std::ops::Range<usize>, r: &[f64], z: &mut [f64], zoff: usize) {
+    /// w_i = (r_i - sum_{j<i} F_ij w_j) / F_ii over `rows`, ascending, into z.
+    ///
+    /// # Safety
+    /// z points at n values; no other thread writes z's entries of `rows` and of the columns
+    /// they read, nor reads the entries of `rows`, meanwhile.
+    pub(super) unsafe fn forward(&self, rows: std::ops::Range<usize>, r: &[f64], z: *mut f64) {
+        let m = &*self.mat;
         for i in rows {
-            let (lo, hi) = (self.row_start[i], self.row_start[i + 1] - 1);
-            let mut s = r[i];
-            for (&c, &v) in self.col[lo..hi].iter().zip(&self.val[lo..hi]) {
-                debug_assert!(c as usize >= zoff && (c as usize) - zoff < z.len());
-                // SAFETY: see `Factor::sweeps_in_bounds`.
-                s -= v * unsafe { *z.get_unchecked(c as usize - zoff) };
-            }
-            z[i - zoff] = s / self.val[hi];
-        }
-    }
-
-    /// L^T z = y over rows `rows` (descending), column-oriented, z holding rows zoff..
-    pub(super) fn backward(&self, rows: std::ops::Range<usize>, z: &mut [f64], zoff: usize) {
-        for i in rows.rev() {
-            let (lo, hi) = (self.row_start[i], self.row_start[i + 1] - 1);
-            let zi = z[i - zoff] / self.val[hi];
-            z[i - zoff] = zi;
-            for (&c, &v) in self.col[lo..hi].iter().zip(&self.val[lo..hi]) {
-                debug_assert!(c as usize >= zoff && (c as usize) - zoff < z.len());
-                // SAFETY: see `Factor::sweeps_in_bounds`.
-                unsafe { *z.get_unchecked_mut(c as usize - zoff) -= v * zi };
+            let (lo, d) = (m.row_start[i], self.lower_end[i]);
+            // SAFETY: see `Factor::sweeps_in_bounds` and the contract.
+            unsafe {
+                let s = r[i] - gather_dot(&m.col[lo..d], &m.val[lo..d], z);
+                *z.add(i) = s * self.inv[i];
             }
         }
     }
 
-    /// `backward`, returning sum r_i z_i over the rows (in descending order).
-    pub(super) fn backward_dot(&self, rows: std::ops::Range<usize>, z: &mut [f64], zoff: usize, r: &[f64]) -> f64 {
+    /// z_i = (c_i w_i - sum_{j>i} F_ij z_j) / F_ii over `rows`, descending, in place (c_i = F_ii
+    /// for Gauss-Seidel, 1 for IC(0)); returns sum r_i z_i over the rows, in that order.
+    ///
+    /// # Safety
+    /// As for [`Factor::forward`].
+    pub(super) unsafe fn backward_dot(&self, rows: std::ops::Range<usize>, r: &[f64], z: *mut f64) -> f64 {
+        let m = &*self.mat;
         let mut dot = 0.0;
         for i in rows.rev() {
-            let (lo, hi) = (self.row_start[i], self.row_start[i + 1] - 1);
-            let zi = z[i - zoff] / self.val[hi];
-            z[i - zoff] = zi;
-            dot += r[i] * zi;
-            for (&c, &v) in self.col[lo..hi].iter().zip(&self.val[lo..hi]) {
-                debug_assert!(c as usize >= zoff && (c as usize) - zoff < z.len());
-                // SAFETY: see `Factor::sweeps_in_bounds`.
-                unsafe { *z.get_unchecked_mut(c as usize - zoff) -= v * zi };
+            let (d, hi) = (self.upper_start[i], m.row_start[i + 1]);
+            // SAFETY: see `Factor::sweeps_in_bounds` and the contract.
+            unsafe {
+                let s = gather_dot(&m.col[d..hi], &m.val[d..hi], z);
+                let w = *z.add(i);
+                let zi = if self.scaled { w - s * self.inv[i] } else { (w - s) * self.inv[i] };
+                *z.add(i) = zi;
+                dot += r[i] * zi;
             }
         }
         dot
     }
 
-    /// z = (L L^T)^-1 r. The two parts of a split go in parallel (the same arithmetic either
-    /// way: the result does not depend on the thread count).
+    /// z = M^-1 r, node after node (the order of the parallel sweeps, so the same bits).
     pub fn apply(&self, r: &[f64], z: &mut [f64]) {
         check_dims("Factor::apply", ("r", r.len()), ("z", z.len()), "factor", self.n);
-        let [n0, n1] = self.split;
-        let s0 = n0 + n1;
-        {
-            let (both, _) = z.split_at_mut(s0);
-            let (z0, z1) = both.split_at_mut(n0);
-            rayon::join(|| self.forward(0..n0, r, z0, 0), || self.forward(n0..s0, r, z1, n0));
+        let zp = z.as_mut_ptr();
+        // SAFETY: z has n values, and one thread does all.
+        unsafe {
+            for node in &self.parts.nodes {
+                self.forward(node.own.clone(), r, zp);
+            }
+            for node in self.parts.nodes.iter().rev() {
+                self.backward_dot(node.own.clone(), r, zp);
+            }
         }
-        self.forward(s0..self.n, r, z, 0);
-        self.backward(s0..self.n, z, 0);
-        let (both, _) = z.split_at_mut(s0);
-        let (z0, z1) = both.split_at_mut(n0);
-        rayon::join(|| self.backward(0..n0, z0, 0), || self.backward(n0..s0, z1, n0));
+    }
+}
+
+/// `parts` if it fits the matrix (see [`Parts::fits`]), else one part.
+fn fitted(a: &Csr, parts: &Parts) -> Parts {
+    if parts.fits(a) {
+        parts.clone()
+    } else {
+        Parts::whole(a.n)
+    }
+}
+
+/// Per row, the first entry at or right of the diagonal and the first right of it.
+fn diagonals(a: &Csr) -> (Vec<usize>, Vec<usize>) {
+    (0..a.n)
+        .map(|i| {
+            let (lo, hi) = (a.row_start[i], a.row_start[i + 1]);
+            match a.col[lo..hi].binary_search(&(i as u32)) {
+                Ok(k) => (lo + k, lo + k + 1),
+                Err(k) => (lo + k, lo + k),
+            }
+        })
+        .unzip()
+}
+
+/// The diagonal entry of row i, 0 where none is stored.
+fn pivot(a: &Csr, lower_end: &[usize], upper_start: &[usize], i: usize) -> f64 {
+    if upper_start[i] > lower_end[i] {
+        a.val[lower_end[i]]
+    } else {
+        0.0
+    }
+}
+
+/// L + L^T in rows from the lower factor L (each row's columns < i, then its diagonal).
+fn symmetric(n: usize, row_start: &[usize], col: &[u32], val: &[f64]) -> Csr {
+    let mut upper = vec![0usize; n + 1];
+    for i in 0..n {
+        for &c in &col[row_start[i]..row_start[i + 1] - 1] {
+            upper[c as usize + 1] += 1;
+        }
+    }
+    for i in 0..n {
+        upper[i + 1] += upper[i];
+    }
+    let mut out_start = Vec::with_capacity(n + 1);
+    out_start.push(0);
+    for i in 0..n {
+        let len = row_start[i + 1] - row_start[i] + upper[i + 1] - upper[i];
+        out_start.push(out_start[i] + len);
+    }
+    let nnz = out_start[n];
+    let (mut oc, mut ov) = (vec![0u32; nnz], vec![0.0; nnz]);
+    // Lower entries and the diagonal first; the upper ones after, rows k ascending.
+    let mut fill: Vec<usize> = (0..n).map(|i| out_start[i] + row_start[i + 1] - row_start[i]).collect();
+    for i in 0..n {
+        let (lo, hi) = (row_start[i], row_start[i + 1]);
+        let o = out_start[i];
+        oc[o..o + hi - lo].copy_from_slice(&col[lo..hi]);
+        ov[o..o + hi - lo].copy_from_slice(&val[lo..hi]);
+        for e in lo..hi - 1 {
+            let c = col[e] as usize;
+            oc[fill[c]] = i as u32;
+            ov[fill[c]] = val[e];
+            fill[c] += 1;
+        }
+    }
+    Csr {
+        n,
+        row_start: out_start,
+        col: oc,
+        val: ov,
     }
 }
 

@@ -26,13 +26,15 @@ pub mod cg;
 pub mod csr;
 pub mod deflation;
 pub mod factor;
-mod lanes;
+mod iterations;
 pub mod ordering;
 pub mod regions;
+mod team;
 
 pub use cg::{pcg, SolveOptions, SolveReport, DEFLATE_MIN};
 pub use csr::{dot, max_off, Csr, CsrError};
 pub use factor::{Factor, Preconditioner, IC_DROP};
+pub use ordering::Parts;
 
 #[cfg(test)]
 mod tests;

@@ -1,4 +1,4 @@
-use super::cg::PAR_NNZ;
+use super::ordering::{dissect, Node};
 use super::deflation::{Deflation, STRENGTH};
 use super::*;
 
@@ -35,7 +35,7 @@ fn a_short_vector_to_mul_panics_with_the_lengths() {
 #[should_panic(expected = "pcg: b has 4 and x 3 entries for a matrix of dimension 4")]
 fn a_short_vector_to_pcg_panics_with_the_lengths() {
     let a = laplacian(2);
-    pcg(&a, &[1.0; 4], &mut [0.0; 3], &SolveOptions::new(1e-9, 10), [0, 0]);
+    pcg(&a, &[1.0; 4], &mut [0.0; 3], &SolveOptions::new(1e-9, 10), &Parts::whole(3));
 }
 
 #[test]
@@ -82,7 +82,7 @@ fn iccg_solves_a_poisson_problem() {
         &b,
         &mut x,
         &SolveOptions::new(1e-12, 500).preconditioner(Preconditioner::Ic0),
-        [0, 0],
+        &Parts::whole(a.n),
     );
     assert!(rep.converged, "{rep:?}");
     assert_eq!(m_pivots(&a), 0);
@@ -130,16 +130,44 @@ fn split_iccg_solves_a_dissected_poisson_problem() {
     a.mul(&exact, &mut b);
     for kind in [Preconditioner::Ic0, Preconditioner::GaussSeidel] {
         let opts = SolveOptions::new(1e-12, 500).preconditioner(kind);
-        for split in [[20 * m, 20 * m], [0, 0]] {
+        for split in [20 * m, 0] {
             let mut x = vec![0.0; a.n];
-            let rep = pcg(&a, &b, &mut x, &opts, split);
+            let parts = halves(split, a.n);
+            assert!(parts.fits(&a));
+            let rep = pcg(&a, &b, &mut x, &opts, &parts);
             assert!(rep.converged, "{kind:?}: {rep:?}");
             let err = x.iter().zip(&exact).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
             assert!(err < 1e-9, "{kind:?}, split {split:?}: max error {err}");
         }
         // A wrong split (rows of the second part coupled to the first) falls back to none.
         let mut x = vec![0.0; a.n];
-        assert!(pcg(&a, &b, &mut x, &opts, [10 * m, 20 * m]).converged);
+        let wrong = halves(10 * m, a.n);
+        assert!(!wrong.fits(&a));
+        assert!(pcg(&a, &b, &mut x, &opts, &wrong).converged);
+    }
+}
+
+/// Two parts of `h` unknowns each and the separator after them (one part if h = 0).
+fn halves(h: usize, n: usize) -> Parts {
+    if h == 0 {
+        return Parts::whole(n);
+    }
+    let node = |sub: std::ops::Range<usize>, parent| Node {
+        own: sub.clone(),
+        sub,
+        parent,
+    };
+    Parts {
+        nodes: vec![
+            node(0..h, Some(2)),
+            node(h..2 * h, Some(2)),
+            Node {
+                sub: 0..n,
+                own: 2 * h..n,
+                parent: None,
+            },
+        ],
+        levels: vec![0..2, 2..3],
     }
 }
 
@@ -215,8 +243,8 @@ fn balancing(a: &Csr, m: &Factor, d: &Deflation, r: &[f64]) -> Vec<f64> {
 fn the_deflated_preconditioner_is_symmetric_positive_definite() {
     let a = mps_like(40, 4.0);
     for m in [
-        Factor::sparsified(&a, IC_DROP, [0, 0]),
-        Factor::gauss_seidel(&a, [0, 0]),
+        Factor::sparsified(&a, IC_DROP, &Parts::whole(a.n)),
+        Factor::gauss_seidel(&a, &Parts::whole(a.n)),
     ] {
         balancing_is_spd(&a, &m);
     }
@@ -253,8 +281,8 @@ fn deflated_cg_converges_to_the_iccg_solution() {
     let a = mps_like(50, 4.0);
     let b = rhs(&a);
     let (mut x0, mut x1) = (vec![0.0; a.n], vec![0.0; a.n]);
-    let r0 = pcg(&a, &b, &mut x0, &SolveOptions::new(1e-11, 2000).deflate(false), [0, 0]);
-    let r1 = pcg(&a, &b, &mut x1, &SolveOptions::new(1e-11, 2000).deflate(true), [0, 0]);
+    let r0 = pcg(&a, &b, &mut x0, &SolveOptions::new(1e-11, 2000).deflate(false), &Parts::whole(a.n));
+    let r1 = pcg(&a, &b, &mut x1, &SolveOptions::new(1e-11, 2000).deflate(true), &Parts::whole(a.n));
     assert!(r0.converged && r1.converged && r1.coarse > 0, "{r0:?} {r1:?}");
     let big = x0.iter().fold(0.0f64, |s, v| s.max(v.abs()));
     let err = x0.iter().zip(&x1).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
@@ -269,8 +297,8 @@ fn deflated_cg_converges_on_a_nearly_singular_sealed_box() {
     let a = mps_like_with(40, 4.0, false, 1e-10);
     let b: Vec<f64> = rhs(&a).iter().map(|v| v - 1.5).collect();
     let (mut x0, mut x1) = (vec![0.0; a.n], vec![0.0; a.n]);
-    let r0 = pcg(&a, &b, &mut x0, &SolveOptions::new(1e-9, 2000).deflate(false), [0, 0]);
-    let r1 = pcg(&a, &b, &mut x1, &SolveOptions::new(1e-9, 2000).deflate(true), [0, 0]);
+    let r0 = pcg(&a, &b, &mut x0, &SolveOptions::new(1e-9, 2000).deflate(false), &Parts::whole(a.n));
+    let r1 = pcg(&a, &b, &mut x1, &SolveOptions::new(1e-9, 2000).deflate(true), &Parts::whole(a.n));
     assert!(r0.converged && r1.converged, "{r0:?} {r1:?}");
     assert!(r1.iterations < r0.iterations, "{r0:?} {r1:?}");
 }
@@ -282,7 +310,7 @@ fn iterations(m: usize, kind: Preconditioner) -> [u32; 2] {
     [false, true].map(|deflate| {
         let mut x = vec![0.0; a.n];
         let opts = SolveOptions::new(1e-9, 2000).preconditioner(kind).deflate(deflate);
-        let rep = pcg(&a, &b, &mut x, &opts, [0, 0]);
+        let rep = pcg(&a, &b, &mut x, &opts, &Parts::whole(a.n));
         assert!(rep.converged, "{m}: {rep:?}");
         rep.iterations
     })
@@ -304,17 +332,69 @@ fn deflated_iterations_grow_slowly_with_size() {
     }
 }
 
+/// An m x m lattice matrix ([`mps_like`]) renumbered by the nested dissection of its points,
+/// with its tree.
+fn dissected(m: usize, re: f64) -> (Csr, Parts) {
+    let a = mps_like(m, re);
+    let pos: Vec<[f64; 2]> = (0..a.n).map(|k| [(k % m) as f64, (k / m) as f64]).collect();
+    let all: Vec<u32> = (0..a.n as u32).collect();
+    let (order, parts) = dissect(&all, &pos, re, false);
+    let mut new_of = vec![0u32; a.n];
+    for (u, &k) in order.iter().enumerate() {
+        new_of[k as usize] = u as u32;
+    }
+    let rows = order
+        .iter()
+        .map(|&k| a.row(k as usize).map(|e| (new_of[a.col[e] as usize], a.val[e])).collect())
+        .collect();
+    (Csr::from_rows(rows).unwrap(), parts)
+}
+
+/// The solve on a system of several parts (8 leaves, three levels of separators) gives the same
+/// bits and iterations under pools of 1, 2, 3 and 4 threads, with each preconditioner, with and
+/// without the coarse level; and it solves the system.
+#[test]
+fn the_solve_is_the_same_on_one_to_four_threads() {
+    let (a, parts) = dissected(150, 4.0);
+    assert_eq!(parts.leaves(), 8);
+    assert_eq!(parts.levels.len(), 4);
+    assert!(parts.fits(&a));
+    let b = rhs(&a);
+    for kind in [Preconditioner::GaussSeidel, Preconditioner::Ic0] {
+        for deflate in [true, false] {
+            let opts = SolveOptions::new(1e-9, 3000).preconditioner(kind).deflate(deflate);
+            let run = |threads: usize| {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build();
+                let Ok(pool) = pool else { panic!("thread pool") };
+                pool.install(|| {
+                    let mut x = vec![0.0; a.n];
+                    let rep = pcg(&a, &b, &mut x, &opts, &parts);
+                    assert!(rep.converged, "{kind:?}, deflate {deflate}: {rep:?}");
+                    (rep.iterations, x.iter().map(|v| v.to_bits()).collect::<Vec<u64>>())
+                })
+            };
+            let one = run(1);
+            for threads in 2..=4 {
+                assert!(run(threads) == one, "{kind:?}, deflate {deflate}: {threads} threads differ from 1");
+            }
+            let x: Vec<f64> = one.1.iter().map(|&v| f64::from_bits(v)).collect();
+            let mut r = vec![0.0; a.n];
+            a.residual(&b, &x, &mut r);
+            assert!(dot(&r, &r).sqrt() <= 1e-9 * dot(&b, &b).sqrt() * (1.0 + 1e-6));
+        }
+    }
+}
+
 #[test]
 fn deflated_cg_is_the_same_on_one_and_two_threads() {
     let a = mps_like(100, 4.0);
-    assert!(a.col.len() >= PAR_NNZ);
     let b = rhs(&a);
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build();
         let Ok(pool) = pool else { panic!("thread pool") };
         pool.install(|| {
             let mut x = vec![0.0; a.n];
-            let rep = pcg(&a, &b, &mut x, &SolveOptions::new(1e-9, 2000).deflate(true), [0, 0]);
+            let rep = pcg(&a, &b, &mut x, &SolveOptions::new(1e-9, 2000).deflate(true), &Parts::whole(a.n));
             (rep.iterations, x.iter().map(|v| v.to_bits()).collect::<Vec<u64>>())
         })
     };
