@@ -19,6 +19,25 @@ pub struct SolveReport {
     pub factor_seconds: f64,
     /// Unknowns of the coarse level (0: plain IC(0)).
     pub coarse: usize,
+    /// The bytes the iterations must move between memory and the cores if nothing stays in
+    /// cache (the matrix, the preconditioner's rows, the coarse level's and the vectors, once a
+    /// pass): with the machine's memory bandwidth, a lower bound on their time.
+    pub bytes: f64,
+}
+
+/// The compulsory traffic of one CG iteration (see [`SolveReport::bytes`]): A x reads A (8-byte
+/// values, 4-byte columns, 8-byte row starts) and p and writes ap; the sweeps read the
+/// preconditioner's rows and its per-row arrays, r, and z twice; the vector updates read and
+/// write x, r, p, ap and z (and the aggregate of each unknown); the coarse right-hand side
+/// reads (AZ)^T, the members, r and z.
+fn iteration_bytes(a: &Csr, m: &Factor, defl: Option<&Deflation>) -> f64 {
+    let n = a.n as f64;
+    let matrix = |nnz: usize| 12.0 * nnz as f64 + 8.0 * n;
+    let product = matrix(a.cols().len()) + 16.0 * n;
+    let sweeps = m.entries().map_or(0.0, matrix) + matrix(a.cols().len()) * f64::from(m.entries().is_none()) + 24.0 * n + 32.0 * n;
+    let updates = 6.0 * 8.0 * n + 3.0 * 8.0 * n;
+    let coarse = defl.map_or(0.0, |d| d.rhs_bytes() + 4.0 * n);
+    product + sweeps + updates + coarse
 }
 
 /// How a pressure solve runs.
@@ -79,6 +98,7 @@ pub fn pcg(a: &Csr, b: &[f64], x: &mut [f64], opts: &SolveOptions, parts: &Parts
         converged: true,
         factor_seconds: 0.0,
         coarse: 0,
+        bytes: 0.0,
     };
     if n == 0 || bnorm == 0.0 {
         x.iter_mut().for_each(|v| *v = 0.0);
@@ -156,6 +176,7 @@ pub fn pcg(a: &Csr, b: &[f64], x: &mut [f64], opts: &SolveOptions, parts: &Parts
     let iter = Iterations::new(a, &m, defl.as_ref(), vectors, start);
     let (iterations, res, converged) = with_crew(workers, |crew| iter.run(crew));
     report.iterations = iterations;
+    report.bytes = iterations as f64 * iteration_bytes(a, &m, defl.as_ref());
     report.residual = res;
     report.converged = converged;
     report

@@ -96,6 +96,12 @@ impl Deflation {
         })
     }
 
+    /// The bytes [`Deflation::coarse_rhs`] reads over all coarse rows: (AZ)^T, the members, r
+    /// and z.
+    pub(crate) fn rhs_bytes(&self) -> f64 {
+        12.0 * self.azt_col.len() as f64 + 4.0 * self.members.len() as f64 + 16.0 * self.agg.len() as f64
+    }
+
     /// Coarse unknowns.
     pub fn unknowns(&self) -> usize {
         self.chol.first.len()

@@ -285,6 +285,14 @@ impl<'a> Factor<'a> {
         dot
     }
 
+    /// Stored entries of the preconditioner's own rows (None: it sweeps A's).
+    pub(super) fn entries(&self) -> Option<usize> {
+        match &self.mat {
+            Cow::Owned(f) => Some(f.col.len()),
+            Cow::Borrowed(_) => None,
+        }
+    }
+
     /// z = M^-1 r, node after node (the order of the parallel sweeps, so the same bits).
     pub fn apply(&self, r: &[f64], z: &mut [f64]) {
         check_dims("Factor::apply", ("r", r.len()), ("z", z.len()), "factor", self.n);
