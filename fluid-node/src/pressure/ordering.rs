@@ -6,8 +6,8 @@ use std::ops::Range;
 
 /// Parts have at least this many unknowns: the depth of the dissection grows with the size
 /// (2 parts from 2 LEAF_MIN unknowns, 4 from 4 LEAF_MIN, ...), never with the thread count.
-pub const LEAF_MIN: usize = 2000;
-/// At most 2^MAX_DEPTH = 16 parts (enough for a 16-core machine at 32 000 unknowns and more).
+pub const LEAF_MIN: usize = 1000;
+/// At most 2^MAX_DEPTH = 16 parts (enough for a 16-core machine from 16 000 unknowns on).
 pub const MAX_DEPTH: u32 = 4;
 
 /// A node of the dissection tree: a part (leaf) or a separator, with the unknowns of its

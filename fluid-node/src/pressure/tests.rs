@@ -355,7 +355,7 @@ fn dissected(m: usize, re: f64) -> (Csr, Parts) {
 /// without the coarse level; and it solves the system.
 #[test]
 fn the_solve_is_the_same_on_one_to_four_threads() {
-    let (a, parts) = dissected(150, 4.0);
+    let (a, parts) = dissected(110, 4.0);
     assert_eq!(parts.leaves(), 8);
     assert_eq!(parts.levels.len(), 4);
     assert!(parts.fits(&a));
