@@ -41,7 +41,7 @@ impl Parts {
                 own: 0..n,
                 parent: None,
             }],
-            levels: vec![0..1],
+            levels: std::iter::once(0..1).collect(),
         }
     }
 
