@@ -142,13 +142,13 @@ impl Crew {
             seen = epoch;
             let job = *self.job.lock().unwrap_or_else(|e| e.into_inner());
             while let Some(t) = self.claim(epoch) {
+                // Counted done even if the task panics, so that the caller does not wait
+                // forever: the panic comes back to it at the end of the scope.
+                let _done = Done(self);
                 if let Some(JobPtr(f)) = job {
                     // SAFETY: a task of `epoch` was claimed, so its phase has not returned and
                     // `job` (read after the epoch was published) is still its function: see `run`.
                     unsafe { (*f)(t) };
-                }
-                if self.done.fetch_add(1, SeqCst) + 1 == unpack(self.state.load(Relaxed)).1 {
-                    self.caller.wake();
                 }
             }
         }
@@ -157,6 +157,18 @@ impl Crew {
     fn stop(&self) {
         self.state.store(pack(STOP, 0, 0), SeqCst);
         self.helpers.wake();
+    }
+}
+
+/// Counts a helper's task done when dropped, and wakes the caller after the phase's last.
+struct Done<'a>(&'a Crew);
+
+impl Drop for Done<'_> {
+    fn drop(&mut self) {
+        let crew = self.0;
+        if crew.done.fetch_add(1, SeqCst) + 1 == unpack(crew.state.load(Relaxed)).1 {
+            crew.caller.wake();
+        }
     }
 }
 
