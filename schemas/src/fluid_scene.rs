@@ -174,7 +174,7 @@ pub struct FluidSection {
     pub membrane_rise: Option<f64>,
 }
 
-/// The preconditioner M = L L^T of the pressure CG (L lower triangular); from 1500 unknowns
+/// The preconditioner M = L L^T of the pressure CG (L lower triangular); from 500 unknowns
 /// on (`fluid_node::pressure::DEFLATE_MIN`), a coarse level over aggregates of particles is added to either.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]

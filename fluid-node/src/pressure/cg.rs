@@ -77,7 +77,7 @@ impl SolveOptions {
 
 /// From this many unknowns on the CG gets the coarse level (see [`super::deflation`]): below,
 /// it costs about what it saves (measured in docs/fluid.md, the pressure solver).
-pub const DEFLATE_MIN: usize = 1500;
+pub const DEFLATE_MIN: usize = 500;
 
 /// Solve A x = b by preconditioned conjugate gradients from the initial guess in `x`, the
 /// sweeps in the nodes of `parts` (see [`Parts`]; [`Parts::whole`] or any that does not fit A:
