@@ -80,12 +80,13 @@ pub fn run(cli: Cli) -> Result<(), Error> {
     );
     let results = run_all(&plan, |c, round, case, r| {
         eprintln!(
-            "a/{} round {round} {}: {:.2} CPU s, {:.2} wall s, RMS {:.2} %, load {}",
+            "a/{} round {round} {}: {:.2} CPU s, {:.2} wall s, RMS {:.2} % (shifted {:.2} %), load {}",
             case.resolution,
             CODES[c],
             r.cpu_seconds,
             r.wall_seconds,
             100.0 * r.front.rms,
+            100.0 * r.front.rms_shifted,
             report::load_average()
         );
     })?;

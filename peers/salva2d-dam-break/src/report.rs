@@ -34,8 +34,17 @@ fn range(runs: &[Run], f: impl Fn(&Run) -> f64) -> (f64, f64) {
 /// The table's header.
 pub fn header() -> String {
     format!(
-        "{:<8} {:>7} {:>6} {:>22} {:>7} {:>6} {:>12} {:>10} {:>12}",
-        "code", "spacing", "rounds", "CPU s median (min-max)", "wall s", "steps", "particles", "RMS front", "front T*=3.33"
+        "{:<8} {:>7} {:>6} {:>22} {:>7} {:>6} {:>12} {:>10} {:>13} {:>12}",
+        "code",
+        "spacing",
+        "rounds",
+        "CPU s median (min-max)",
+        "wall s",
+        "steps",
+        "particles",
+        "RMS front",
+        "shifted 0.3",
+        "front T*=3.33"
     )
 }
 
@@ -62,10 +71,11 @@ pub fn row(code: &str, resolution: usize, runs: &[Run]) -> String {
         None => "-".to_string(),
     };
     let (e_lo, e_hi) = range(runs, |r| r.front.rms);
+    let (s_lo, s_hi) = range(runs, |r| r.front.rms_shifted);
     let (z_lo, z_hi) = range(runs, |r| r.front.at_end);
     let first = &runs[0];
     format!(
-        "{:<8} {:>7} {:>6} {:>22} {:>7.1} {:>6} {:>12} {:>10} {:>12}",
+        "{:<8} {:>7} {:>6} {:>22} {:>7.1} {:>6} {:>12} {:>10} {:>13} {:>12}",
         code,
         format!("a/{resolution}"),
         runs.len(),
@@ -74,6 +84,7 @@ pub fn row(code: &str, resolution: usize, runs: &[Run]) -> String {
         steps,
         format!("{}+{}", first.fluid, first.boundary),
         same_or_range(e_lo, e_hi, |x| format!("{:.1}", 100.0 * x)) + " %",
+        same_or_range(s_lo, s_hi, |x| format!("{:.1}", 100.0 * x)) + " %",
         same_or_range(z_lo, z_hi, |x| format!("{x:.2}")) + " a",
     )
 }

@@ -90,14 +90,27 @@ pub fn front(points: impl IntoIterator<Item = [f64; 2]>, l0: f64, a: f64) -> f64
 pub struct FrontMeasure {
     /// RMS relative error over Martin & Moyce's points, unshifted.
     pub rms: f64,
+    /// The same against their clock shifted by [`GATE_SHIFT`] (their gate's opening time),
+    /// as `cosim study dam-break`'s `front_shifted`.
+    pub rms_shifted: f64,
     /// The front at T* = 3.33, in a.
     pub at_end: f64,
 }
 
-/// The RMS error and the end front of `history`; an error if it stops short of T* = 3.33.
+/// The shift of Martin & Moyce's clock, in T*, for [`FrontMeasure::rms_shifted`]: the points
+/// move to T* - 0.3, those before 0 are left out (docs/fluid.md, the gate delay).
+pub const GATE_SHIFT: f64 = 0.3;
+
+/// The RMS errors and the end front of `history`; an error if it stops short of T* = 3.33.
 pub fn measure(history: &[(f64, f64)], code: &str) -> Result<FrontMeasure, Error> {
     let short = || Error::RunFailed(format!("{code}: the front history ends before T* = {T_STAR_END}"));
     let error = rms_relative_error(history, &martin_moyce()).ok_or_else(short)?;
+    let shifted: Vec<(f64, f64)> = martin_moyce()
+        .into_iter()
+        .map(|(t, z)| (t - GATE_SHIFT, z))
+        .filter(|&(t, _)| t > 0.0)
+        .collect();
+    let rms_shifted = rms_relative_error(history, &shifted).ok_or_else(short)?.rms;
     let at_end = interpolate(history, T_STAR_END).ok_or_else(short)?;
-    Ok(FrontMeasure { rms: error.rms, at_end })
+    Ok(FrontMeasure { rms: error.rms, rms_shifted, at_end })
 }
