@@ -36,8 +36,9 @@ fn node_of(run: &Child, role: &str) -> u32 {
     panic!("the {role} node of cosim (pid {}) never started", run.id());
 }
 
-/// The log reads with Python's seeking and streaming readers alike, CRCs checked.
-fn assert_log_reads(what: &str, out: &Path) {
+/// The log reads with Python's seeking and streaming readers alike, CRCs checked, and holds
+/// messages unless `may_be_empty` (a fault before the first step leaves a valid empty log).
+fn assert_log_reads(what: &str, out: &Path, may_be_empty: bool) {
     let script = repo_root().join("tests/python/read_log.py");
     let read = python().arg(script).arg(out).output().expect("python starts");
     let said = String::from_utf8_lossy(&read.stdout);
@@ -46,7 +47,8 @@ fn assert_log_reads(what: &str, out: &Path) {
         .split(|c: char| !c.is_ascii_digit())
         .filter_map(|n| n.parse().ok())
         .collect();
-    assert!(counts.len() == 2 && counts[0] == counts[1] && counts[0] > 0, "{what}: {said}");
+    assert!(counts.len() == 2 && counts[0] == counts[1], "{what}: {said}");
+    assert!(may_be_empty || counts[0] > 0, "{what}: no messages: {said}");
 }
 
 /// `run`'s exit status and stderr, waiting at most `limit` (a hang is a failure).
@@ -80,6 +82,9 @@ struct Trial<'a> {
     what: String,
     role: &'a str,
     sets: Vec<String>,
+    /// The node may not have reached its first step at the fault: a Python node's interpreter
+    /// and imports take 0.5-0.8 s to start, longer than the shortest moment.
+    may_be_empty: bool,
 }
 
 /// SIGKILL `role`'s node after `delay`: cosim names it, exits 1, the log is whole.
@@ -94,7 +99,7 @@ fn killed_node(t: &Trial, delay: Duration) {
     assert_eq!(code, Some(1), "{}: {err}", t.what);
     let named = format!("the {} node (pid {node}", t.role);
     assert!(err.contains(&named) && err.contains("killed by signal 9"), "{}: {err}", t.what);
-    assert_log_reads(&t.what, &out);
+    assert_log_reads(&t.what, &out, t.may_be_empty);
 }
 
 /// SIGSTOP `role`'s node after `delay`, `run.timeout` = 2: cosim names it as stopped, kills it,
@@ -112,7 +117,7 @@ fn stopped_node(t: &Trial, delay: Duration) {
     let named = format!("the {} node (pid {node}) showed no sign of life for 2.", t.role);
     assert!(err.contains(&named) && err.contains("it is stopped"), "{}: {err}", t.what);
     assert!(!alive(node), "{}: the stopped node outlived the run", t.what);
-    assert_log_reads(&t.what, &out);
+    assert_log_reads(&t.what, &out, t.may_be_empty);
 }
 
 /// SIGKILL cosim itself after `delay`: its nodes end at once, and the next run removes what
@@ -144,6 +149,7 @@ fn faults_at_random_moments_are_named_and_leave_a_readable_log_and_nothing_behin
         what: what.to_string(),
         role,
         sets: sets.iter().map(|s| s.to_string()).collect(),
+        may_be_empty: sets.contains(&python.as_str()),
     };
     let mut moment = || Duration::from_millis(rng.u64(200..2500));
     for i in 0..3 {
