@@ -63,7 +63,8 @@ impl Domain {
     }
 }
 
-/// Neighbour lists: for each particle, every other particle within `radius` at build time.
+/// Neighbour lists: for each particle, every other particle within `radius` at build time
+/// (within `near_radius` for the particles built narrow, see [`Neighbours::rebuild`]).
 #[derive(Debug, Clone, Default)]
 pub struct Neighbours {
     /// The lists of the particles of each fixed chunk of `CHUNK` (kept, with their capacity,
@@ -75,6 +76,8 @@ pub struct Neighbours {
     pub near_radius: f64,
     /// Positions at build time, to tell when the lists go stale.
     pub anchor: Vec<[f64; 2]>,
+    /// The particles whose lists reach only `near_radius`.
+    narrow: Vec<bool>,
 }
 
 /// The neighbour lists of one chunk of particles: particle lo + k has the neighbours
@@ -103,6 +106,12 @@ impl Neighbours {
         Neighbours::build_with_near(pos, domain, radius, radius)
     }
 
+    /// Whether [`Neighbours::of`] of particle i reaches the full radius.
+    #[inline]
+    pub fn is_wide(&self, i: usize) -> bool {
+        self.narrow.get(i) != Some(&true)
+    }
+
     /// Build the lists for positions `pos`, with near lists within `near_radius` <= `radius`.
     pub fn build_with_near(
         pos: &[[f64; 2]],
@@ -111,17 +120,20 @@ impl Neighbours {
         near_radius: f64,
     ) -> Result<Neighbours, SearchError> {
         let mut nb = Neighbours::default();
-        nb.rebuild(pos, domain, radius, near_radius)?;
+        nb.rebuild(pos, domain, radius, near_radius, |_| true)?;
         Ok(nb)
     }
 
-    /// [`Neighbours::build_with_near`] in place, reusing the buffers of `self`.
+    /// [`Neighbours::build_with_near`] in place, reusing the buffers of `self`. The particles
+    /// that are not `wide` get only their near lists (`of` equals `near`): the dummy wall
+    /// layers need no more, and they are a third of a walled scene's particles.
     pub fn rebuild(
         &mut self,
         pos: &[[f64; 2]],
         domain: &Domain,
         radius: f64,
         near_radius: f64,
+        wide: impl Fn(usize) -> bool + Sync,
     ) -> Result<(), SearchError> {
         let n = pos.len();
         if let Some(i) = pos.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
@@ -139,6 +151,8 @@ impl Neighbours {
         self.near_radius = near_radius;
         self.anchor.clear();
         self.anchor.extend_from_slice(pos);
+        self.narrow.clear();
+        self.narrow.extend((0..n).map(|i| !wide(i)));
         if n == 0 {
             self.chunks.clear();
             self.order.clear();
@@ -203,6 +217,7 @@ impl Neighbours {
         let r2 = radius * radius;
         let periodic = domain.periodic_x.is_some();
         let near_r2 = near_radius * near_radius;
+        let narrow = &self.narrow;
         self.chunks.resize_with(n.div_ceil(CHUNK), ChunkLists::default);
         let per_task = if n < PAR_MIN { self.chunks.len().max(1) } else { 1 };
         self.chunks.par_iter_mut().with_min_len(per_task).enumerate().for_each(|(c, ch)| {
@@ -220,6 +235,7 @@ impl Neighbours {
             near.clear();
             for (i, &pi) in pos.iter().enumerate().take(hi).skip(lo) {
                 let (cx, cy) = cell(pi);
+                let (radius, r2) = if narrow[i] { (near_radius, near_r2) } else { (radius, r2) };
                 // A margin over rounding for the trimmed rows and columns.
                 let margin = 1e-9 * (radius + pi[0].abs() + pi[1].abs() + x_origin.abs() + ymin.abs());
                 for dy in -2i64..=2 {
@@ -380,6 +396,17 @@ mod tests {
                     .filter(|&j| brute(&pos, &d, 0.07, i).contains(&j))
                     .collect();
                 assert_eq!(nb.near(i), &near[..], "near list of particle {i}, {d:?}");
+            }
+            // Every third particle narrow: its list is its near list, the others' are whole.
+            let mut part = Neighbours::default();
+            part.rebuild(&pos, &d, 0.13, 0.07, |i| i % 3 != 0).unwrap();
+            for i in 0..pos.len() {
+                let radius = if i % 3 == 0 { 0.07 } else { 0.13 };
+                let mut got = part.of(i).to_vec();
+                got.sort();
+                assert_eq!(got, brute(&pos, &d, radius, i), "particle {i}, {d:?}");
+                assert_eq!(part.near(i), nb.near(i), "near list of particle {i}, {d:?}");
+                assert_eq!(part.is_wide(i), i % 3 != 0);
             }
         }
     }

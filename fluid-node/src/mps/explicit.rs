@@ -29,7 +29,8 @@ pub(super) fn explicit(f: &Frame, nb: &Neighbours, p: &Particles) -> (Motion, Ve
             let fluid = kind[i].moves_with_flow();
             let (mut n_now, mut lap) = (0.0, [0.0, 0.0]);
             let reach = if fluid { k.re.max(k.re_lap) } else { k.re };
-            for &j in nb.of(i) {
+            // The boundary needs only r_e: its near lists.
+            for &j in if fluid { nb.of(i) } else { nb.near(i) } {
                 let j = j as usize;
                 let d = domain.delta(xi, x0[j]);
                 let r2 = d[0] * d[0] + d[1] * d[1];

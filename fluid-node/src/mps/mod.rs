@@ -167,7 +167,8 @@ impl<S: Scheme> Mps<S> {
 
     /// Rebuild `nb` (its buffers reused) for positions `pos`.
     fn neighbours(&self, pos: &[[f64; 2]], nb: &mut Neighbours) -> Result<(), FluidError> {
-        nb.rebuild(pos, &self.domain, self.search_radius, self.near_radius)
+        let kind = &self.particles.kind;
+        nb.rebuild(pos, &self.domain, self.search_radius, self.near_radius, |i| kind[i] != Kind::Dummy)
             .map_err(|e| match e {
                 SearchError::NotFinite(i) => FluidError::NonFinite {
                     step: self.steps + 1,

@@ -142,6 +142,7 @@ fn fill_row<S: Scheme>(scheme: &S, s: &SourceInput, pressured: &[bool], unknown_
     row.touches = false;
     row.ghost = 0.0;
     let mut diag = prm.rho * prm.compressibility / (s.dt * s.dt);
+    debug_assert!(s.nb.is_wide(i), "particle {i} has a pressure row but only near neighbours");
     for &j in s.nb.of(i) {
         let j = j as usize;
         let carries = pressured[j];
