@@ -248,9 +248,11 @@ pub fn max_off(a: &Csr) -> Vec<f64> {
     }
 }
 
-/// Set-up passes (over rows or unknowns) go parallel from this many rows: below, a parallel
-/// loop costs more than it saves, and on a busy machine a stolen task can wait for a CPU.
-pub(super) const PAR_N_SETUP: usize = 4096;
+/// Set-up passes (over rows or unknowns: the assembly, the preconditioner and coarse level)
+/// go parallel from this many rows: below, a parallel loop costs more than it saves, and on a
+/// busy machine a stolen task can wait for a CPU. At 2048 the a/40 dam break (3200 unknowns)
+/// runs 10 % faster on 2 threads than at 4096 (docs/fluid.md).
+pub(super) const PAR_N_SETUP: usize = 2048;
 
 /// The larger of two magnitudes (no NaN: a plain compare, cheaper than f64::max).
 #[inline(always)]
