@@ -20,6 +20,20 @@ struct CouplingMsg {
     converged: bool,
     #[prost(double, tag = "8")]
     energy: f64,
+    #[prost(double, tag = "9")]
+    membrane_energy: f64,
+    #[prost(double, tag = "10")]
+    fluid_kinetic_energy: f64,
+    #[prost(double, tag = "11")]
+    fluid_potential_energy: f64,
+    #[prost(double, tag = "12")]
+    work_external: f64,
+    #[prost(double, tag = "13")]
+    work_fluid: f64,
+    #[prost(double, tag = "14")]
+    dissipated_membrane: f64,
+    #[prost(double, tag = "15")]
+    dissipated_fluid: f64,
 }
 
 #[derive(Clone, PartialEq, prost::Message)]
@@ -128,6 +142,39 @@ fn glass_runs_as_three_processes_with_area_and_volume_conserved() {
     let spread = last.iter().cloned().fold(f64::MIN, f64::max) - last.iter().cloned().fold(f64::MAX, f64::min);
     assert!(spread > 1e-3, "loads {last:?}");
     assert!(messages(&out).iter().any(|(t, _, _)| t == "/fluid/particles"));
+}
+
+/// The coupled run's energy balance: the energy-conserving membrane loses nothing (its
+/// balance closes to rounding, the work its solver reports being its scheme's own), the
+/// first-order one loses what its scheme dissipates, and what the fluid and the coupling lose
+/// is the rest; the per-step balances add up to the summary's, and to the change of what both
+/// sides hold. Two periods of `membrane-wave`, implicit coupling.
+#[test]
+fn the_energy_balance_closes_on_the_membrane_and_leaves_the_fluid_s_loss() {
+    for solver in ["dmf-newmark", "dmf-exact"] {
+        let out = out_file(&format!("energy-{solver}"));
+        let sets = [&format!("membrane.solver={solver}")[..], "coupling.scheme=implicit", "time.t_end=1.4"];
+        let mut args = run_args("membrane-wave", &out, &sets);
+        args.retain(|a| *a != "--quiet");
+        let run = cosim().args(args).output().unwrap();
+        let text = String::from_utf8_lossy(&run.stdout);
+        assert!(run.status.success() && text.contains("Energy from step 1"), "{text}");
+        let steps: Vec<CouplingMsg> = decode(&out, "/coupling");
+        let sum = |f: fn(&CouplingMsg) -> f64| steps[1..].iter().map(f).sum::<f64>();
+        let (input, membrane, fluid) = (sum(|c| c.work_external), sum(|c| c.dissipated_membrane), sum(|c| c.dissipated_fluid));
+        let held = |c: &CouplingMsg| c.membrane_energy + c.fluid_kinetic_energy + c.fluid_potential_energy;
+        let (first, last) = (&steps[0], steps.last().unwrap());
+        assert!(input > 1e-4, "{solver}: the force's work {input}");
+        assert!((held(last) - held(first) - (input - membrane - fluid)).abs() < 1e-9 * input, "{solver}");
+        let summary: Vec<RunSummaryMsg> = decode(&out, "/run/summary");
+        let s = &summary[0];
+        assert_eq!((s.work_external, s.dissipated_membrane, s.dissipated_fluid), (input, membrane, fluid));
+        assert!(steps.iter().all(|c| c.fluid_potential_energy == 0.0), "no gravity in membrane-wave");
+        match solver {
+            "dmf-newmark" => assert!(membrane.abs() < 1e-9 * input, "{solver}: the membrane lost {membrane} of {input}"),
+            _ => assert!(membrane > 0.2 * input && steps.iter().all(|c| c.dissipated_membrane > -1e-12 * input), "{solver}: {membrane} of {input}"),
+        }
+    }
 }
 
 /// `membrane-wave` with `overrides`, three periods of the coupled mode (T = 0.688): the

@@ -27,7 +27,7 @@ fn a_misbehaving_outside_node_is_named_with_its_fault_and_leaves_nothing_behind(
         ("no-hello", "2", "showed no sign of life for 2.0 s while it owed its connection"),
         ("raises", "30", "the membrane node failed at step 2: RuntimeError: the membrane tore at x = 0.5"),
         ("hangs", "1", "showed no sign of life for 1."),
-        ("old-protocol", "30", "the membrane node speaks protocol 2 but cosim speaks 3"),
+        ("old-protocol", "30", "the membrane node speaks protocol 2 but cosim speaks 4"),
     ] {
         let command = format!(
             "membrane.command=[\"{}\", \"{}\", \"{mode}\"]",

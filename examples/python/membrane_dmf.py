@@ -80,6 +80,7 @@ class DmfExact(Solver):
         self.free_volume = hx * total(eta0[self.free])
         self.eta, self.prev = eta0, self.start(eta0, self.sample(m["eta_t0"]), self.load_density(0.0))
         self.last = (0.0, 0.0, 0.0)  # lambda, iterations, residual
+        self.work = (0.0, 0.0)  # of the force and of the fluid's loads over the last step
 
         self.mass = self.sigma * hx / (self.dt * self.dt)
         k = self.gamma / hx
@@ -126,7 +127,7 @@ class DmfExact(Solver):
     def state(self):
         lam, iterations, residual = self.last
         eta_t = (self.eta - self.prev) / self.dt
-        scalars = [self.volume(self.eta), lam, iterations, residual, self.energy(), 0.0]
+        scalars = [self.volume(self.eta), lam, iterations, residual, self.energy(), 0.0, *self.work]
         return np.concatenate([self.eta, eta_t, scalars])
 
     def hello(self):
@@ -137,12 +138,17 @@ class DmfExact(Solver):
 
     def advance(self, step, t, dt, inputs):
         n, f = len(self.x), self.free
-        load = (self.steady if self.steady is not None else self.load_density(t)) + (inputs[:n] + inputs[n:])
+        fluid = inputs[:n] + inputs[n:]
+        load = (self.steady if self.steady is not None else self.load_density(t)) + fluid
         b = self.mass * (2.0 * self.eta[f] - self.prev[f]) + self.hx * load[f] - self.pull
         free = self.factor.solve(b)
         lam = (self.free_volume - self.hx * total(free)) / self.wz
         eta = self.ends.copy()
         eta[f] = free + lam * self.z
+        # the loads' work over the step in the scheme's balance: hx sum f (eta^{n+1} - eta^n)
+        step = (eta - self.eta)[f]
+        whole, of_fluid = self.hx * total(load[f] * step), self.hx * total(fluid[f] * step)
+        self.work = (whole - of_fluid, of_fluid)
         self.eta, self.prev = eta, self.eta
         self.last = (lam, 1.0, abs((self.volume(eta) - self.volume0) / self.volume0))
         return self.state()
@@ -152,6 +158,7 @@ class DmfExact(Solver):
 
     def restore(self, saved):
         self.eta, self.prev, self.last = saved
+        self.work = (0.0, 0.0)
 
     def save_checkpoint(self, path):
         with open(path, "wb") as f:
@@ -161,6 +168,7 @@ class DmfExact(Solver):
         with open(path, "rb") as f, np.load(f) as saved:
             self.eta, self.prev = saved["eta"].copy(), saved["prev"].copy()
             self.last = tuple(float(v) for v in saved["last"])
+        self.work = (0.0, 0.0)
         return self.state()
 
 

@@ -82,6 +82,8 @@ pub struct StepDiagnostics {
     pub fluid_area: f64,
     /// The fluid particles' kinetic energy at the end of the step.
     pub kinetic_energy: f64,
+    /// The fluid particles' sum -m g.x (per unit depth).
+    pub potential_energy: f64,
     /// Fluid area that crossed `fluid.flux_section` towards +x in the step (net; 0 without one).
     pub flux: f64,
     /// Mean x-velocity of the fluid particles at the end of the step.

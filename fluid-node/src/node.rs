@@ -136,6 +136,7 @@ impl FluidNode {
         let d = &self.last;
         let mut scalars = vec![
             ("kinetic energy", d.kinetic_energy),
+            ("potential energy", d.potential_energy),
             ("fluid area", d.fluid_area),
             ("flux", d.flux),
             ("mean x-velocity", d.mean_vx),
@@ -305,6 +306,7 @@ impl Stepper for FluidNode {
             fluid_area: d.fluid_area,
             flux: d.flux,
             mean_vx: d.mean_vx,
+            potential_energy: d.potential_energy,
         };
         scalars.write_to(s);
         let s = &mut s[layout::FluidScalars::LEN..];

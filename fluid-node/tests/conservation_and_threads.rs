@@ -133,3 +133,33 @@ fn restore_repeats_a_step_exactly() {
     f.step(scene.time.dt).unwrap();
     assert_eq!(f.save(), once);
 }
+
+/// The collapsing column turns potential energy into kinetic energy and loses some: the sum
+/// does not rise but by the pressure's noise (0.13 % of what the column gives up),
+/// and the kinetic energy is most of the potential energy given up (the potential is
+/// -m g.x summed over the fluid, with g = (0, -9.81) here: m g y).
+#[test]
+fn a_collapsing_column_turns_its_potential_energy_into_kinetic() {
+    let (scene, mut f) = fluid(DAM, &[]);
+    let (mut start, mut lowest, mut rise) = (None, f64::INFINITY, 0.0f64);
+    let (mut kinetic, mut potential) = (0.0, 0.0);
+    for _ in 0..scene.steps() {
+        let d = f.step(scene.time.dt).unwrap();
+        let total = d.kinetic_energy + d.potential_energy;
+        start.get_or_insert(total);
+        lowest = lowest.min(total);
+        rise = rise.max(total - lowest);
+        (kinetic, potential) = (d.kinetic_energy, d.potential_energy);
+    }
+    let p = f.particles();
+    let m = f.particle_mass();
+    let column: f64 = (0..p.len()).filter(|&i| p.kind[i].is_fluid()).map(|i| m * 9.81 * p.position[i][1]).sum();
+    assert!((potential - column).abs() <= 1e-12 * column, "potential {potential}, m g y summed {column}");
+    let drop = start.unwrap() - kinetic - potential;
+    let given = drop + kinetic;
+    println!("potential given up {given:.4e}, kinetic {kinetic:.4e}, lost {drop:.4e}, largest rise {rise:.3e}");
+    assert!(given > 0.0 && kinetic > 0.8 * given && drop >= 0.0, "kinetic {kinetic} of {given}");
+    // Measured: 0.13 %. A potential of the wrong sign or size would show as a rise of the
+    // order of what the column gives up.
+    assert!(rise <= 1e-2 * given, "the energy rose by {rise} at most, of {given}");
+}

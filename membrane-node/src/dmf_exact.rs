@@ -282,6 +282,18 @@ impl MembraneSolver for DirectDmf {
     fn energy(&self) -> f64 {
         self.kkt.problem().energy(&self.history)
     }
+
+    /// dmf-newmark's balance of E_{n+1/2} takes the load over the centred increment
+    /// (eta^{n+1} - eta^{n-1}) / 2.
+    fn load_work(&self, before: &History, load: &[f64]) -> f64 {
+        let x = self.x();
+        match self.kkt.problem().elastic() {
+            Elastic::Implicit => crate::solver::increment_work(x, load, &self.history.eta, &before.eta),
+            Elastic::AverageAcceleration => {
+                0.5 * crate::solver::increment_work(x, load, &self.history.eta, &before.eta_prev)
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -325,6 +337,43 @@ mod tests {
             assert!(report.residual < 1e-14);
             if boundary == Boundary::Fixed {
                 assert_eq!((eta[0], eta[p.elements]), (eta0[0], eta0[p.elements]));
+            }
+        }
+    }
+
+    /// Energy after = energy before + the load's work - what the scheme dissipates: nothing
+    /// for dmf-newmark (to rounding), for dmf-exact sigma/(2h^2)|eta^{n+1} - 2 eta^n +
+    /// eta^{n-1}|_M^2 + gamma/2 |eta^{n+1} - eta^n|_K^2 >= 0.
+    #[test]
+    fn the_load_work_closes_each_scheme_s_energy_balance() {
+        for boundary in [Boundary::Fixed, Boundary::Periodic] {
+            let p = params(boundary);
+            let mesh = Mesh::new(p.length, p.elements, boundary).unwrap();
+            let eta0: Vec<f64> = mesh.x().iter().map(|x| 1.0 + 0.1 * (2.0 * std::f64::consts::PI * x).sin()).collect();
+            let zero = vec![0.0; mesh.nodes()];
+            for (step, elastic) in [(new as fn(&_, &_, &_, &_) -> _, Elastic::Implicit), (crate::dmf_newmark::new, Elastic::AverageAcceleration)] {
+                let mut solver = step(&p, &eta0, &zero, &zero).unwrap();
+                for n in 0..20 {
+                    let load: Vec<f64> = mesh.x().iter().map(|x| (0.4 - x) * (0.3 * n as f64).cos()).collect();
+                    let (before, e0) = (solver.history().clone(), solver.energy());
+                    solver.step(&load).unwrap();
+                    let lost = e0 + solver.load_work(&before, &load) - solver.energy();
+                    let h = solver.history();
+                    let scale = e0.abs() + solver.energy().abs();
+                    match elastic {
+                        Elastic::AverageAcceleration => assert!(lost.abs() < 1e-12 * scale, "{boundary:?} step {n}: {lost}"),
+                        Elastic::Implicit => {
+                            let acc: Vec<f64> = (0..mesh.nodes()).map(|i| h.eta[i] - 2.0 * before.eta[i] + before.eta_prev[i]).collect();
+                            let inc: Vec<f64> = (0..mesh.nodes()).map(|i| h.eta[i] - before.eta[i]).collect();
+                            let scheme = p.sigma / (2.0 * p.dt * p.dt) * mesh.mass_norm_sq(&acc)
+                                + 0.5 * p.gamma * mesh.dirichlet(&inc);
+                            assert!(
+                                (lost - scheme).abs() < 1e-9 * scale,
+                                "{boundary:?} step {n}: lost {lost}, the scheme's dissipation {scheme}"
+                            );
+                        }
+                    }
+                }
             }
         }
     }

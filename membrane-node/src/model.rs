@@ -34,8 +34,21 @@ pub struct Membrane {
     mesh: Mesh,
     dt: f64,
     load: Vec<f64>,
+    /// The fluid's part of `load` (f_p + f_v).
+    fluid_load: Vec<f64>,
     volume0: f64,
     last: StepReport,
+    work: Work,
+}
+
+/// The work the loads did on the membrane over the last step, in the solver's energy balance
+/// ([`MembraneSolver::load_work`]); zero before the first step and after a restore.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Work {
+    /// Of `membrane.force`.
+    pub external: f64,
+    /// Of the fluid's pressure and viscous loads.
+    pub fluid: f64,
 }
 
 /// The droplet's surface solver from `membrane.surface`: gamma_s = -gamma cos theta per node.
@@ -114,8 +127,10 @@ impl Membrane {
             mesh: Mesh::new(params.length, params.elements, params.boundary).map_err(|e| e.to_string())?,
             dt: scene.time.dt,
             load: vec![0.0; x.len()],
+            fluid_load: vec![0.0; x.len()],
             volume0: 0.0,
             last: StepReport::default(),
+            work: Work::default(),
         };
         me.volume0 = me.volume();
         me.check_finite().map_err(|e| {
@@ -200,6 +215,12 @@ impl Membrane {
     pub fn restore(&mut self, c: &Checkpoint) {
         self.solver.set_history(c.history.clone());
         self.last = c.last;
+        self.work = Work::default();
+    }
+
+    /// The loads' work over the last step.
+    pub fn last_work(&self) -> Work {
+        self.work
     }
 
     pub fn last_report(&self) -> StepReport {
@@ -229,10 +250,21 @@ impl Membrane {
                 }
             }
         }
-        for ((l, p), v) in self.load.iter_mut().zip(f_p).zip(f_v) {
-            *l += p + v;
+        for ((fl, p), v) in self.fluid_load.iter_mut().zip(f_p).zip(f_v) {
+            *fl = p + v;
+        }
+        let before = self.solver.history().clone();
+        for (l, fl) in self.load.iter_mut().zip(&self.fluid_load) {
+            *l += fl;
         }
         let report = self.solver.step(&self.load).map_err(|e| e.to_string())?;
+        // The work is linear in the load: the force's is the whole less the fluid's.
+        let total = self.solver.load_work(&before, &self.load);
+        let fluid = self.solver.load_work(&before, &self.fluid_load);
+        self.work = Work {
+            external: total - fluid,
+            fluid,
+        };
         self.last = report;
         self.check_finite().map_err(|e| e.to_string())?;
         Ok(report)
@@ -273,6 +305,8 @@ impl Membrane {
             residual: self.last.residual,
             energy: self.energy(),
             solve_seconds,
+            work_external: self.work.external,
+            work_fluid: self.work.fluid,
         };
         scalars.write_to(&mut out[2 * n..]);
         debug_assert_eq!(out.len(), layout::membrane_out_len(n));

@@ -95,6 +95,25 @@ pub trait MembraneSolver: Send {
     fn step(&mut self, load: &[f64]) -> Result<StepReport, SolverError>;
     /// The discrete energy the scheme dissipates (dmf) or conserves (newmark), without load work.
     fn energy(&self) -> f64;
+    /// The work `load` did over the step just taken from `before`, in the scheme's own energy
+    /// balance: energy after = energy before + the work of every load - what the scheme
+    /// dissipates. First-order schemes: hx sum load_i (eta_i^{n+1} - eta_i^n), the fixed ends
+    /// (which do not move) left out.
+    fn load_work(&self, before: &History, load: &[f64]) -> f64 {
+        increment_work(self.x(), load, &self.history().eta, &before.eta)
+    }
+}
+
+/// hx sum load_i (to_i - from_i) over the nodes that moved (a fixed end's load is never read).
+pub fn increment_work(x: &[f64], load: &[f64], to: &[f64], from: &[f64]) -> f64 {
+    let hx = if x.len() > 1 { x[1] - x[0] } else { 0.0 };
+    let sum: f64 = load
+        .iter()
+        .zip(to.iter().zip(from))
+        .filter(|(_, (a, b))| a != b)
+        .map(|(l, (a, b))| l * (a - b))
+        .sum();
+    hx * sum
 }
 
 impl MembraneParams {

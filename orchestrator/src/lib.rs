@@ -25,6 +25,7 @@
 
 pub mod bench;
 pub mod coupling;
+mod energy;
 mod error;
 mod exchange;
 mod launch;

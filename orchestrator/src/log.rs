@@ -454,6 +454,10 @@ mod tests {
             steps_planned: 0,
             interrupted: false,
             stopped_by: text,
+            work_external: 0.0,
+            work_fluid: 0.0,
+            dissipated_membrane: 0.0,
+            dissipated_fluid: 0.0,
         }
     }
 

@@ -78,6 +78,14 @@ pub struct RunSummaryMsg {
     pub interrupted: bool,
     #[prost(string, tag = "10")]
     pub stopped_by: String,
+    #[prost(double, tag = "11")]
+    pub work_external: f64,
+    #[prost(double, tag = "12")]
+    pub work_fluid: f64,
+    #[prost(double, tag = "13")]
+    pub dissipated_membrane: f64,
+    #[prost(double, tag = "14")]
+    pub dissipated_fluid: f64,
 }
 
 impl LogFile {

@@ -27,6 +27,8 @@ pub struct Stats {
     pub unconverged_steps: u64,
     /// Checkpoints written (`output.checkpoint_every`).
     pub checkpoints: Vec<CheckpointRecord>,
+    /// Coupled runs: the energy balance so far.
+    pub energy: crate::energy::EnergyBalance,
 }
 
 /// One checkpoint a run wrote: after which step, its size, the wall time to take and write it.
@@ -113,6 +115,7 @@ impl Stats {
                 mean_iterations: self.coupling_iterations as f64 / self.coupled_steps as f64,
                 max_iterations: self.max_coupling_iterations,
                 unconverged_steps: self.unconverged_steps,
+                energy: self.energy.clone(),
             }),
             flux_periods: Vec::new(),
             droplet: None,
@@ -154,6 +157,7 @@ pub struct CouplingSummary {
     pub mean_iterations: f64,
     pub max_iterations: u32,
     pub unconverged_steps: u64,
+    pub energy: crate::energy::EnergyBalance,
 }
 
 #[derive(Debug, Clone)]
@@ -251,6 +255,10 @@ impl Summary {
                 " Coupling: {:.2} passes per step on average, {} at most, {} steps unconverged.",
                 c.mean_iterations, c.max_iterations, c.unconverged_steps
             );
+            if let Some(e) = c.energy.describe() {
+                p += " ";
+                p += &e;
+            }
         }
         if let Some(last) = self.checkpoints.last() {
             let n = self.checkpoints.len() as f64;

@@ -11,6 +11,7 @@ use crate::coupling::scheme::{Coupler, Participants, StepRecord};
 use crate::launcher::{Backend, Launcher};
 use crate::log::McapLog;
 use crate::progress::Progress;
+use crate::energy::StepBalance;
 use crate::report::{Stats, Summary};
 use crate::sides::{log_loads, FluidSide, MembraneSide};
 use crate::Error;
@@ -285,14 +286,16 @@ impl<'a> Run<'a> {
         let (Some(m), Some(f)) = (&self.membrane, &self.fluid) else {
             return Ok(());
         };
-        let energy = m.view()?.scalars.energy + f.view()?.scalars.kinetic_energy;
+        let (ms, fs) = (m.view()?.scalars, f.view()?.scalars);
+        let energy = ms.energy + fs.kinetic_energy;
         let every_step = self.scene.coupled();
         if every_step {
             self.stats.record_coupling(rec);
+            let balance = self.stats.energy.step(&ms, &fs);
             log.write(
                 topics::COUPLING,
                 c.t1,
-                &self.coupling_step(c, rec, energy, wall, exchange),
+                &self.coupling_step(c, rec, (energy, &balance), wall, exchange),
             )?;
         }
         if every_step || c.log_now {
@@ -305,7 +308,14 @@ impl<'a> Run<'a> {
         Ok(())
     }
 
-    fn coupling_step(&self, c: &Clock, rec: &StepRecord, energy: f64, wall: f64, exchange: f64) -> CouplingStep {
+    fn coupling_step(
+        &self,
+        c: &Clock,
+        rec: &StepRecord,
+        (energy, balance): (f64, &StepBalance),
+        wall: f64,
+        exchange: f64,
+    ) -> CouplingStep {
         CouplingStep {
             t: c.t1,
             step: c.step,
@@ -315,6 +325,13 @@ impl<'a> Run<'a> {
             relaxation: rec.relaxation.clone(),
             converged: rec.converged,
             energy,
+            membrane_energy: balance.held.membrane,
+            fluid_kinetic_energy: balance.held.kinetic,
+            fluid_potential_energy: balance.held.potential,
+            work_external: balance.work_external,
+            work_fluid: balance.work_fluid,
+            dissipated_membrane: balance.dissipated_membrane,
+            dissipated_fluid: balance.dissipated_fluid,
             step_seconds: wall,
             exchange_seconds: exchange,
         }
@@ -370,6 +387,10 @@ impl<'a> Run<'a> {
             steps_planned: self.scene.steps(),
             interrupted: stopped_by.is_some(),
             stopped_by: stopped_by.map(crate::stop::name).unwrap_or_default(),
+            work_external: self.stats.energy.work_external,
+            work_fluid: self.stats.energy.work_fluid,
+            dissipated_membrane: self.stats.energy.dissipated_membrane,
+            dissipated_fluid: self.stats.energy.dissipated_fluid,
         };
         log.write(topics::SUMMARY, t_end, &record)?;
         Ok(summary)

@@ -409,6 +409,7 @@ fn fluid_diagnostics(step: u64, t: f64, s: &layout::FluidStateView) -> FluidDiag
         fluid_particles: c.fluid_particles as u32,
         fluid_mass: c.fluid_mass,
         kinetic_energy: c.kinetic_energy,
+        potential_energy: c.potential_energy,
         fluid_area: c.fluid_area,
         flux: c.flux,
         mean_vx: c.mean_vx,

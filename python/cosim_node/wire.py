@@ -7,7 +7,7 @@ service only opens when the name, size and alignment of its header agree on both
 
 import ctypes
 
-PROTOCOL_VERSION = 3
+PROTOCOL_VERSION = 4
 TEXT_CAPACITY = 256
 
 # Command.kind
@@ -62,7 +62,7 @@ class Reply(ctypes.Structure):
 
 
 # Scalars at the end of a membrane State payload, in this order.
-MEMBRANE_SCALARS = ("volume", "lambda", "iterations", "residual", "energy", "solve_seconds")
+MEMBRANE_SCALARS = ("volume", "lambda", "iterations", "residual", "energy", "solve_seconds", "work_external", "work_fluid")
 # A fluid Hello payload.
 FLUID_HELLO = ("particles", "fluid_particles", "spacing", "particle_mass")
 # Scalars of a fluid State payload, after the loads, in this order.
@@ -71,7 +71,7 @@ FLUID_SCALARS = (
     "free_surface", "collisions", "min_distance", "max_speed", "courant",
     "seconds_neighbours", "seconds_explicit", "seconds_collision", "seconds_assemble",
     "seconds_solve", "seconds_correct", "seconds_step",
-    "fluid_particles", "fluid_mass", "kinetic_energy", "fluid_area", "flux", "mean_vx",
+    "fluid_particles", "fluid_mass", "kinetic_energy", "fluid_area", "flux", "mean_vx", "potential_energy",
 )
 # Arrays of a fluid snapshot, K values each, in this order.
 PARTICLE_FIELDS = ("x", "y", "vx", "vy", "p", "kind", "id")

@@ -16,7 +16,7 @@ use std::path::Path;
 /// The first bytes of every checkpoint.
 pub const MAGIC: &[u8; 8] = b"COSIMCKP";
 /// Bumped whenever a saved type changes: a blob of another version is refused.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 const CHECKSUM_LEN: usize = 32;
 
 /// What a blob says about itself.

@@ -131,6 +131,13 @@ pub struct RunSummary {
     pub interrupted: bool,
     /// The signal that stopped it (`SIGINT`, `SIGTERM`, `SIGHUP`), empty when none did.
     pub stopped_by: String,
+    /// Coupled runs, summed over the steps after the first: the work done on the membrane by
+    /// `membrane.force` and by the fluid, and what the membrane, and the fluid with the
+    /// coupling, dissipated.
+    pub work_external: f64,
+    pub work_fluid: f64,
+    pub dissipated_membrane: f64,
+    pub dissipated_fluid: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, foxglove::Encode)]
@@ -163,6 +170,7 @@ pub struct FluidDiagnostics {
     pub fluid_mass: f64,
     /// The fluid particles' kinetic energy (per unit depth).
     pub kinetic_energy: f64,
+    pub potential_energy: f64,
     /// The area the fluid fills, sum l0^2 n0 / n_i.
     pub fluid_area: f64,
     /// Fluid area through `fluid.flux_section` towards +x in this step (net).
@@ -228,6 +236,16 @@ pub struct CouplingStep {
     pub converged: bool,
     /// Membrane energy plus the fluid's kinetic energy after the step.
     pub energy: f64,
+    /// The energy balance of the step (docs/coupling.md, the energy balance): what each side
+    /// holds after it, the work done on the membrane by `membrane.force` and by the fluid's
+    /// loads, and what the membrane, and the fluid with the coupling, dissipated over it.
+    pub membrane_energy: f64,
+    pub fluid_kinetic_energy: f64,
+    pub fluid_potential_energy: f64,
+    pub work_external: f64,
+    pub work_fluid: f64,
+    pub dissipated_membrane: f64,
+    pub dissipated_fluid: f64,
     /// Wall time of the step, and of it the part spent in the exchange (waits minus the
     /// nodes' own compute), seconds.
     pub step_seconds: f64,

@@ -20,8 +20,9 @@ use iceoryx2::prelude::ZeroCopySend;
 pub const TEXT_CAPACITY: usize = 256;
 
 /// Protocol revision; a node answering with another one is refused. 3: the fluid takes the
-/// membrane's boundary and returns loads and its energy and area.
-pub const PROTOCOL_VERSION: u32 = 3;
+/// membrane's boundary and returns loads and its energy and area; 4: the membrane reports the
+/// loads' work and the fluid its potential energy (the energy balance).
+pub const PROTOCOL_VERSION: u32 = 4;
 
 #[repr(u32)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -243,6 +244,11 @@ pub mod layout {
             energy,
             /// The node's own compute of the step, seconds.
             solve_seconds,
+            /// The work `membrane.force` did on the membrane over the step, and the work of the
+            /// fluid's loads, in the solver's energy balance: energy after = energy before +
+            /// both works - what the scheme dissipates.
+            work_external,
+            work_fluid,
         }
     }
 
@@ -366,6 +372,8 @@ pub mod layout {
             flux,
             /// The fluid particles' mean x-velocity.
             mean_vx,
+            /// The fluid particles' sum -m g.x (per unit depth; from y = 0, x = 0).
+            potential_energy,
         }
     }
 
@@ -442,7 +450,7 @@ pub mod layout {
         fn scalars_keep_their_wire_order() {
             assert_eq!(
                 MembraneScalars::NAMES.join(" "),
-                "volume lambda iterations residual energy solve_seconds"
+                "volume lambda iterations residual energy solve_seconds work_external work_fluid"
             );
             assert_eq!(FluidHello::NAMES.join(" "), "particles fluid_particles spacing particle_mass");
             assert_eq!(
@@ -450,10 +458,10 @@ pub mod layout {
                 "time substeps ppe_iterations ppe_max_iterations ppe_residual unknowns free_surface collisions \
                  min_distance max_speed courant seconds_neighbours seconds_explicit seconds_collision seconds_assemble \
                  seconds_solve seconds_correct seconds_step fluid_particles fluid_mass kinetic_energy fluid_area flux \
-                 mean_vx"
+                 mean_vx potential_energy"
             );
-            assert_eq!(FluidScalars::LEN, 24);
-            assert_eq!(std::mem::size_of::<FluidScalars>(), 24 * 8);
+            assert_eq!(FluidScalars::LEN, 25);
+            assert_eq!(std::mem::size_of::<FluidScalars>(), 25 * 8);
         }
 
         #[test]
@@ -493,8 +501,8 @@ pub mod layout {
             s.write_to(&mut out);
             assert_eq!(&out[..FluidScalars::LEN], &values[..]);
             assert_eq!(out[FluidScalars::LEN], -1.0);
-            let m = MembraneScalars::read_from(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
-            assert_eq!((m.volume, m.energy, m.solve_seconds), (1.0, 5.0, 6.0));
+            let m = MembraneScalars::read_from(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0]);
+            assert_eq!((m.volume, m.energy, m.solve_seconds, m.work_fluid), (1.0, 5.0, 6.0, 8.0));
         }
     }
 }

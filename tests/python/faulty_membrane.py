@@ -35,7 +35,7 @@ class Still(Solver):
         return self.x
 
     def initial_state(self):
-        return np.concatenate([np.ones(self.n), np.zeros(self.n), [self.x[-1], 0, 0, 0, 0, 0]])
+        return np.concatenate([np.ones(self.n), np.zeros(self.n), [self.x[-1], 0, 0, 0, 0, 0, 0, 0]])
 
     def advance(self, step, t, dt, inputs):
         if step == 2 and MODE == "raises":

@@ -73,6 +73,17 @@ impl<S: Scheme> Mps<S> {
         sum / count.max(1) as f64
     }
 
+    /// sum -m g.x over the fluid particles.
+    pub(super) fn potential_energy(&self) -> f64 {
+        let p = &self.particles;
+        let m = self.params.rho * self.params.l0 * self.params.l0;
+        let g = self.params.gravity;
+        (0..p.len())
+            .filter(|&i| p.kind[i].is_fluid())
+            .map(|i| -m * (g[0] * p.position[i][0] + g[1] * p.position[i][1]))
+            .sum()
+    }
+
     pub(super) fn kinetic_energy(&self) -> f64 {
         let p = &self.particles;
         let m = self.params.rho * self.params.l0 * self.params.l0;

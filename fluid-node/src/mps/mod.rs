@@ -263,6 +263,7 @@ impl<S: Scheme> Mps<S> {
             courant: acc.courant,
             fluid_area: acc.area,
             kinetic_energy: self.kinetic_energy(),
+            potential_energy: self.potential_energy(),
             flux: self.flux(&x_start),
             mean_vx: self.mean_vx(),
             stages: acc.stages,

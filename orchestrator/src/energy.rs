@@ -1,0 +1,142 @@
+//! The coupled run's energy balance, step by step: what each side holds, the work done on the
+//! membrane, and what each side dissipated as the remainder.
+//!
+//! The membrane's balance is its solver's own: energy after = energy before + the work of
+//! `membrane.force` + the work of the fluid's loads - what the scheme dissipates (the solver
+//! reports both works, with the loads it was given). The fluid gives up the work its loads do
+//! on the membrane: kinetic + potential after = before - that work - what is lost, in the
+//! fluid itself or in the coupling (loads that lag the motion, relaxed loads). The two are
+//! not told apart here: a work the fluid reckons itself, from the pressure it returns over the
+//! boundary's move in its step, is dominated by the pressure's particle-scale noise, step by
+//! step a hundred times the wave's energy either way. Implicit coupling to a tight tolerance
+//! leaves the fluid's own loss. A fluid node counts only its fluid particles, so a valve's
+//! energy is in that loss too.
+
+use schemas::wire::layout::{FluidScalars, MembraneScalars};
+
+/// What the two sides hold after a step.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Held {
+    pub membrane: f64,
+    pub kinetic: f64,
+    pub potential: f64,
+}
+
+impl Held {
+    pub fn of(m: &MembraneScalars, f: &FluidScalars) -> Held {
+        Held {
+            membrane: m.energy,
+            kinetic: f.kinetic_energy,
+            potential: f.potential_energy,
+        }
+    }
+
+    pub fn total(&self) -> f64 {
+        self.membrane + self.kinetic + self.potential
+    }
+}
+
+/// One step's balance.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepBalance {
+    pub held: Held,
+    /// Work done on the membrane by `membrane.force` and by the fluid's loads.
+    pub work_external: f64,
+    pub work_fluid: f64,
+    /// What the membrane, and the fluid with the coupling, lost over the step (0 for the
+    /// first step balanced: no state before it).
+    pub dissipated_membrane: f64,
+    pub dissipated_fluid: f64,
+}
+
+/// The running balance of a coupled run.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EnergyBalance {
+    /// After the first step balanced, and after the last.
+    pub first: Option<Held>,
+    pub last: Option<Held>,
+    /// Sums over the steps after the first.
+    pub work_external: f64,
+    pub work_fluid: f64,
+    pub dissipated_membrane: f64,
+    pub dissipated_fluid: f64,
+}
+
+impl EnergyBalance {
+    /// The step that ended with these states.
+    pub fn step(&mut self, m: &MembraneScalars, f: &FluidScalars) -> StepBalance {
+        let held = Held::of(m, f);
+        let mut b = StepBalance {
+            held,
+            work_external: m.work_external,
+            work_fluid: m.work_fluid,
+            ..StepBalance::default()
+        };
+        if let Some(before) = self.last {
+            b.dissipated_membrane = m.work_external + m.work_fluid - (held.membrane - before.membrane);
+            b.dissipated_fluid = -m.work_fluid - (held.kinetic - before.kinetic) - (held.potential - before.potential);
+            self.work_external += b.work_external;
+            self.work_fluid += b.work_fluid;
+            self.dissipated_membrane += b.dissipated_membrane;
+            self.dissipated_fluid += b.dissipated_fluid;
+        } else {
+            self.first = Some(held);
+        }
+        self.last = Some(held);
+        b
+    }
+
+    /// The summary's sentence, or None before two steps.
+    pub fn describe(&self) -> Option<String> {
+        let (first, last) = (self.first?, self.last?);
+        let scale = first.membrane.abs() + first.kinetic.abs() + self.work_external.abs();
+        let share = |v: f64| if scale > 0.0 { format!(" ({:.1} %)", 100.0 * v / scale) } else { String::new() };
+        Some(format!(
+            "Energy from step 1: membrane {:.4e} -> {:.4e}, fluid kinetic {:.4e} -> {:.4e}, fluid potential {:+.4e}; \
+             work of the force {:.4e}, of the fluid on the membrane {:.4e}; dissipated by the membrane {:.4e}{}, \
+             by the fluid and the coupling {:.4e}{}.",
+            first.membrane,
+            last.membrane,
+            first.kinetic,
+            last.kinetic,
+            last.potential - first.potential,
+            self.work_external,
+            self.work_fluid,
+            self.dissipated_membrane,
+            share(self.dissipated_membrane),
+            self.dissipated_fluid,
+            share(self.dissipated_fluid),
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn states(e: f64, k: f64, u: f64, we: f64, wf: f64) -> (MembraneScalars, FluidScalars) {
+        let mut m = MembraneScalars::read_from(&[0.0; MembraneScalars::LEN]);
+        (m.energy, m.work_external, m.work_fluid) = (e, we, wf);
+        let mut f = FluidScalars::read_from(&[0.0; FluidScalars::LEN]);
+        (f.kinetic_energy, f.potential_energy) = (k, u);
+        (m, f)
+    }
+
+    #[test]
+    fn each_side_dissipates_what_its_balance_leaves() {
+        let mut b = EnergyBalance::default();
+        let (m, f) = states(1.0, 0.5, 2.0, 0.0, 0.0);
+        assert_eq!(b.step(&m, &f).dissipated_membrane, 0.0);
+        // The force puts in 0.3, the fluid's loads take 0.1 from the membrane (work_fluid
+        // -0.1) and the membrane keeps 0.15: it lost 0.05. The fluid gains 0.1 and holds 0.06
+        // more: 0.04.
+        let (m, f) = states(1.15, 0.53, 2.03, 0.3, -0.1);
+        let s = b.step(&m, &f);
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        assert!(close(s.dissipated_membrane, 0.05), "{s:?}");
+        assert!(close(s.dissipated_fluid, 0.04), "{s:?}");
+        // Every loss together is what the force put in less what both sides gained.
+        assert!(close(b.dissipated_membrane + b.dissipated_fluid, 0.3 - (0.15 + 0.03 + 0.03)), "{b:?}");
+        assert!(b.describe().unwrap().contains("dissipated by the membrane 5.0000e-2 (2.8 %)"));
+    }
+}
