@@ -2,12 +2,18 @@
 //! model (Degroote, Bathe & Vierendeels 2009), as in preCICE: from the differences of past
 //! residuals V = [Δr] and outputs W = [Δ H(x)], solve min |V α + r_k| and take
 //! x_{k+1} = H(x_k) + W α. Columns from the last `reuse` converged steps are kept, and
-//! columns that are nearly linearly dependent (QR diagonal below `filter` times the largest)
-//! are dropped, newest kept.
+//! columns that are nearly linearly dependent on newer ones are dropped by preCICE's QR2
+//! filter: a column whose part orthogonal to the newer columns (the QR diagonal) is below
+//! `filter` times its own norm. The fluid's response is noisy (particles, sub-steps), so
+//! nearly dependent columns are common, and with them the least-squares model takes wild
+//! steps.
 
 use super::Acceleration;
 use nalgebra::{DMatrix, DVector};
 use std::collections::VecDeque;
+
+/// The QR2 filter's limit, as preCICE's tutorials use it.
+const QR2_LIMIT: f64 = 1e-2;
 
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct IqnIls {
@@ -28,7 +34,7 @@ impl IqnIls {
         Self {
             initial,
             reuse,
-            filter: 1e-10,
+            filter: QR2_LIMIT,
             current: Vec::new(),
             past: VecDeque::new(),
             last: None,
@@ -114,11 +120,11 @@ fn solve(cols: &[&(Vec<f64>, Vec<f64>)], r: &[f64], filter: f64) -> Option<(Vec<
         let qr = v.clone().qr();
         let rr = qr.r();
         let diag: Vec<f64> = (0..kept.len()).map(|j| rr[(j, j)].abs()).collect();
-        let largest = diag.iter().cloned().fold(0.0, f64::max);
+        let norm = |j: usize| cols[kept[j]].0.iter().map(|a| a * a).sum::<f64>().sqrt();
         // drop the oldest column that is (nearly) dependent on the newer ones, then retry
         match (0..kept.len())
             .rev()
-            .find(|&j| diag[j].is_nan() || diag[j] <= filter * largest)
+            .find(|&j| diag[j].is_nan() || diag[j] <= filter * norm(j))
         {
             Some(j) => {
                 kept.remove(j);
@@ -140,9 +146,11 @@ mod tests {
 
     #[test]
     fn iqn_ils_solves_a_linear_problem_in_about_n_iterations() {
-        // a linear H in 8 unknowns: the least-squares Jacobian is exact after 8 columns
+        // a linear H in 8 unknowns: the least-squares Jacobian is exact after 8 columns; the
+        // QR2 filter drops the late columns that add under 1 % of a new direction, which costs
+        // a few more passes (13; with no filter at most 11)
         let its = iterations(&mut IqnIls::new(0.1, 0), 8, 4.0, 100).expect("IQN-ILS converges");
-        assert!(its <= 8 + 3, "{its} iterations");
+        assert!(its <= 8 + 5, "{its} iterations");
     }
 
     #[test]
