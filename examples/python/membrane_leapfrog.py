@@ -29,7 +29,7 @@ class Leapfrog(Solver):
 
     def state(self, lam):
         volume = self.x[1] * (self.eta.sum() - (self.eta[0] + self.eta[-1]) / 2)
-        return np.concatenate([self.eta, (self.eta - self.prev) / self.dt, [volume, lam, 1, 0, 0, 0, 0, 0]])  # no energy or work reported
+        return np.concatenate([self.eta, (self.eta - self.prev) / self.dt, [volume, lam, 1, 0, 0, 0, 0, 0]])
 
 
 run(Leapfrog)
