@@ -448,6 +448,25 @@ fn replaying_a_log_without_coupled_data_is_refused_as_bad_input() {
     assert!(err.contains("/nonexistent/run.mcap"), "{err}");
 }
 
+/// `--out` naming the log being read (by another path too) is refused before anything is
+/// written: the log is left as it was.
+#[test]
+fn replay_and_render_refuse_to_write_over_the_log_they_read() {
+    let log = glass_log("overwrite", &[]);
+    let before = std::fs::read(&log).unwrap();
+    let other = log.parent().unwrap().join(".").join(log.file_name().unwrap());
+    for out in [&log, &other] {
+        let (code, _, err) = replay_cli(&log, &["--role", "membrane", "--quiet", "--out", out.to_str().unwrap()]);
+        assert_eq!(code, Some(2), "{err}");
+        assert!(err.contains("the log being read") && err.contains("another path"), "{err}");
+        let render = cosim().args(["render"]).arg(&log).arg("--out").arg(out).output().unwrap();
+        let err = String::from_utf8_lossy(&render.stderr);
+        assert_eq!(render.status.code(), Some(2), "{err}");
+        assert!(err.contains("the log being read"), "{err}");
+        assert_eq!(std::fs::read(&log).unwrap(), before, "the log is untouched");
+    }
+}
+
 /// Each value's bits: equal bits, not just equal values (0.0 and -0.0 differ here).
 fn bits(v: &[f64]) -> Vec<u64> {
     v.iter().map(|x| x.to_bits()).collect()

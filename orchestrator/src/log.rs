@@ -130,6 +130,23 @@ fn open_owned(path: &Path) -> Result<File, Error> {
     Ok(file)
 }
 
+/// Err (bad input) if `out` names the file `input` is read from: writing it would empty the
+/// input first. `what`: the command's word for its output (`--out`).
+pub(crate) fn refuse_overwriting(input: &Path, out: &Path, what: &str) -> Result<(), Error> {
+    use std::os::unix::fs::MetadataExt;
+    let (Ok(a), Ok(b)) = (std::fs::metadata(input), std::fs::metadata(out)) else {
+        return Ok(());
+    };
+    if a.is_file() && (a.dev(), a.ino()) == (b.dev(), b.ino()) {
+        return Err(Error::bad_input(format!(
+            "{what} {} is {}, the log being read: writing it would destroy it; give {what} another path",
+            out.display(),
+            input.display()
+        )));
+    }
+    Ok(())
+}
+
 /// Lock `file` (at `path`) for this process, or say that a live run is writing it (and
 /// `what_then`: what the user can do).
 fn lock(file: &File, path: &Path, what_then: &str) -> Result<(), Error> {

@@ -90,6 +90,7 @@ pub fn render(input: &Path, out: &Path, req: &Request) -> Result<Picture, Error>
     if let Some(t) = req.times.iter().find(|t| !t.is_finite()) {
         return Err(bad(format!("time {t} is not a number")));
     }
+    crate::log::refuse_overwriting(input, out, "--out")?;
     let file = crate::logread::LogFile::open(input)?;
     let bytes = file.bytes();
 

@@ -188,6 +188,9 @@ impl fmt::Display for Replay {
 
 /// Replay `options.role` of the coupled run logged in `log`.
 pub fn replay(log: &Path, options: &ReplayOptions) -> Result<Replay, Error> {
+    if let Some(out) = &options.out {
+        crate::log::refuse_overwriting(log, out, "--out")?;
+    }
     let file = LogFile::open(log)?;
     let text = file.scene_text()?;
     let source = format!("{} (its scene)", file.name);
