@@ -20,19 +20,19 @@ struct CouplingMsg {
     converged: bool,
     #[prost(double, tag = "8")]
     energy: f64,
-    #[prost(double, tag = "9")]
-    membrane_energy: f64,
-    #[prost(double, tag = "10")]
-    fluid_kinetic_energy: f64,
     #[prost(double, tag = "11")]
-    fluid_potential_energy: f64,
+    membrane_energy: f64,
     #[prost(double, tag = "12")]
-    work_external: f64,
+    fluid_kinetic_energy: f64,
     #[prost(double, tag = "13")]
-    work_fluid: f64,
+    fluid_potential_energy: f64,
     #[prost(double, tag = "14")]
-    dissipated_membrane: f64,
+    work_external: f64,
     #[prost(double, tag = "15")]
+    work_fluid: f64,
+    #[prost(double, tag = "16")]
+    dissipated_membrane: f64,
+    #[prost(double, tag = "17")]
     dissipated_fluid: f64,
 }
 

@@ -30,10 +30,6 @@ impl Held {
             potential: f.potential_energy,
         }
     }
-
-    pub fn total(&self) -> f64 {
-        self.membrane + self.kinetic + self.potential
-    }
 }
 
 /// One step's balance.

@@ -170,7 +170,6 @@ pub struct FluidDiagnostics {
     pub fluid_mass: f64,
     /// The fluid particles' kinetic energy (per unit depth).
     pub kinetic_energy: f64,
-    pub potential_energy: f64,
     /// The area the fluid fills, sum l0^2 n0 / n_i.
     pub fluid_area: f64,
     /// Fluid area through `fluid.flux_section` towards +x in this step (net).
@@ -179,6 +178,8 @@ pub struct FluidDiagnostics {
     pub mean_vx: f64,
     /// Each valve's angle, radians from hanging down (positive: tip towards +x).
     pub valve_angles: Vec<f64>,
+    /// The fluid particles' sum -m g.x (per unit depth).
+    pub potential_energy: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, foxglove::Encode)]
@@ -236,6 +237,10 @@ pub struct CouplingStep {
     pub converged: bool,
     /// Membrane energy plus the fluid's kinetic energy after the step.
     pub energy: f64,
+    /// Wall time of the step, and of it the part spent in the exchange (waits minus the
+    /// nodes' own compute), seconds.
+    pub step_seconds: f64,
+    pub exchange_seconds: f64,
     /// The energy balance of the step (docs/coupling.md, the energy balance): what each side
     /// holds after it, the work done on the membrane by `membrane.force` and by the fluid's
     /// loads, and what the membrane, and the fluid with the coupling, dissipated over it.
@@ -246,10 +251,6 @@ pub struct CouplingStep {
     pub work_fluid: f64,
     pub dissipated_membrane: f64,
     pub dissipated_fluid: f64,
-    /// Wall time of the step, and of it the part spent in the exchange (waits minus the
-    /// nodes' own compute), seconds.
-    pub step_seconds: f64,
-    pub exchange_seconds: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, foxglove::Encode)]
