@@ -44,11 +44,11 @@ pub struct Membrane {
 /// The work the loads did on the membrane over the last step, in the solver's energy balance
 /// ([`MembraneSolver::load_work`]); zero before the first step and after a restore.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct Work {
+struct Work {
     /// Of `membrane.force`.
-    pub external: f64,
+    external: f64,
     /// Of the fluid's pressure and viscous loads.
-    pub fluid: f64,
+    fluid: f64,
 }
 
 /// The droplet's surface solver from `membrane.surface`: gamma_s = -gamma cos theta per node.
@@ -216,11 +216,6 @@ impl Membrane {
         self.solver.set_history(c.history.clone());
         self.last = c.last;
         self.work = Work::default();
-    }
-
-    /// The loads' work over the last step.
-    pub fn last_work(&self) -> Work {
-        self.work
     }
 
     pub fn last_report(&self) -> StepReport {

@@ -295,7 +295,7 @@ impl<'a> Run<'a> {
             log.write(
                 topics::COUPLING,
                 c.t1,
-                &self.coupling_step(c, rec, (energy, &balance), wall, exchange),
+                &self.coupling_step(c, rec, &balance, wall, exchange),
             )?;
         }
         if every_step || c.log_now {
@@ -308,14 +308,8 @@ impl<'a> Run<'a> {
         Ok(())
     }
 
-    fn coupling_step(
-        &self,
-        c: &Clock,
-        rec: &StepRecord,
-        (energy, balance): (f64, &StepBalance),
-        wall: f64,
-        exchange: f64,
-    ) -> CouplingStep {
+    fn coupling_step(&self, c: &Clock, rec: &StepRecord, balance: &StepBalance, wall: f64, exchange: f64) -> CouplingStep {
+        let (held, flows) = (&balance.held, &balance.flows);
         CouplingStep {
             t: c.t1,
             step: c.step,
@@ -324,14 +318,14 @@ impl<'a> Run<'a> {
             residuals: rec.residuals.clone(),
             relaxation: rec.relaxation.clone(),
             converged: rec.converged,
-            energy,
-            membrane_energy: balance.held.membrane,
-            fluid_kinetic_energy: balance.held.kinetic,
-            fluid_potential_energy: balance.held.potential,
-            work_external: balance.work_external,
-            work_fluid: balance.work_fluid,
-            dissipated_membrane: balance.dissipated_membrane,
-            dissipated_fluid: balance.dissipated_fluid,
+            energy: held.membrane + held.kinetic,
+            membrane_energy: held.membrane,
+            fluid_kinetic_energy: held.kinetic,
+            fluid_potential_energy: held.potential,
+            work_external: flows.work_external,
+            work_fluid: flows.work_fluid,
+            dissipated_membrane: flows.dissipated_membrane,
+            dissipated_fluid: flows.dissipated_fluid,
             step_seconds: wall,
             exchange_seconds: exchange,
         }
@@ -387,10 +381,10 @@ impl<'a> Run<'a> {
             steps_planned: self.scene.steps(),
             interrupted: stopped_by.is_some(),
             stopped_by: stopped_by.map(crate::stop::name).unwrap_or_default(),
-            work_external: self.stats.energy.work_external,
-            work_fluid: self.stats.energy.work_fluid,
-            dissipated_membrane: self.stats.energy.dissipated_membrane,
-            dissipated_fluid: self.stats.energy.dissipated_fluid,
+            work_external: self.stats.energy.total.work_external,
+            work_fluid: self.stats.energy.total.work_fluid,
+            dissipated_membrane: self.stats.energy.total.dissipated_membrane,
+            dissipated_fluid: self.stats.energy.total.dissipated_fluid,
         };
         log.write(topics::SUMMARY, t_end, &record)?;
         Ok(summary)

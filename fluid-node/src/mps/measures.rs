@@ -3,6 +3,7 @@
 
 use super::{Mps, Scheme};
 use crate::cells::task_len;
+use crate::solver::FluidSolver;
 use crate::timestep::Fastest;
 use rayon::prelude::*;
 
@@ -75,9 +76,7 @@ impl<S: Scheme> Mps<S> {
 
     /// sum -m g.x over the fluid particles.
     pub(super) fn potential_energy(&self) -> f64 {
-        let p = &self.particles;
-        let m = self.params.rho * self.params.l0 * self.params.l0;
-        let g = self.params.gravity;
+        let (p, m, g) = (&self.particles, self.particle_mass(), self.params.gravity);
         (0..p.len())
             .filter(|&i| p.kind[i].is_fluid())
             .map(|i| -m * (g[0] * p.position[i][0] + g[1] * p.position[i][1]))
@@ -85,8 +84,7 @@ impl<S: Scheme> Mps<S> {
     }
 
     pub(super) fn kinetic_energy(&self) -> f64 {
-        let p = &self.particles;
-        let m = self.params.rho * self.params.l0 * self.params.l0;
+        let (p, m) = (&self.particles, self.particle_mass());
         (0..p.len())
             .filter(|&i| p.kind[i].is_fluid())
             .map(|i| 0.5 * m * (p.velocity[i][0].powi(2) + p.velocity[i][1].powi(2)))
