@@ -392,7 +392,14 @@ fn an_outside_fluid_command_is_what_runs_and_matches_the_built_in_fluid() {
 #[test]
 fn a_killed_orchestrator_leaves_a_readable_log_and_no_orphan_node() {
     let out = out_file("orchestrator-killed");
-    let mut run = cosim().args(endless_string(&out)).spawn().unwrap();
+    // A temporary directory of its own: a run of another test, started meanwhile, would sweep
+    // the killed run's folder before this test looks for it.
+    let tmp = scratch().join("orchestrator-killed-tmp");
+    std::fs::create_dir_all(&tmp).unwrap();
+    let entries = || -> Vec<String> {
+        std::fs::read_dir(&tmp).unwrap().flatten().map(|e| e.file_name().to_string_lossy().into_owned()).collect()
+    };
+    let mut run = cosim().env("TMPDIR", &tmp).args(endless_string(&out)).spawn().unwrap();
     let node = first_child(run.id());
     std::thread::sleep(Duration::from_millis(800));
     run.kill().unwrap();
@@ -414,9 +421,14 @@ fn a_killed_orchestrator_leaves_a_readable_log_and_no_orphan_node() {
     assert!(n > 10, "only {n} states survived the kill");
     // The killed run could not remove its folder; the next run does.
     let dead = format!("cosim-{}-", run.id());
-    assert!(cosim_temp_entries().iter().any(|e| e.starts_with(&dead)), "no folder of the killed run");
-    run_ok(&["run", "string", "--quiet", "--set", "time.t_end=0.01", "--out", out.to_str().unwrap()]);
-    let left: Vec<String> = cosim_temp_entries().into_iter().filter(|e| e.starts_with(&dead)).collect();
+    assert!(entries().iter().any(|e| e.starts_with(&dead)), "no folder of the killed run");
+    let next = cosim()
+        .env("TMPDIR", &tmp)
+        .args(["run", "string", "--quiet", "--set", "time.t_end=0.01", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(next.status.success(), "{}", String::from_utf8_lossy(&next.stderr));
+    let left: Vec<String> = entries().into_iter().filter(|e| e.starts_with(&dead)).collect();
     assert!(left.is_empty(), "the next run left the killed run's {left:?}");
 }
 
