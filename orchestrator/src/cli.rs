@@ -30,6 +30,29 @@ pub enum Cmd {
         /// No progress bar and no summary.
         #[arg(long, short)]
         quiet: bool,
+        /// Serve the run while it runs to Foxglove (its WebSocket protocol) on ADDR, every
+        /// channel the log gets (after the scene: `cosim run pump --live`).
+        #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = cosim::live::DEFAULT_ADDR)]
+        live: Option<std::net::SocketAddr>,
+        /// With --live: at most F simulated seconds per wall second (for demonstrations).
+        #[arg(long, value_name = "F", requires = "live", value_parser = positive)]
+        realtime: Option<f64>,
+    },
+    /// Play a finished log to Foxglove over its WebSocket protocol, as `run --live` serves a
+    /// run: from the first subscription on, at --speed; the viewer's playback bar pauses,
+    /// plays and seeks. Serves until stopped (Ctrl-C), or to the log's end with --once.
+    Serve {
+        /// The MCAP log.
+        log: PathBuf,
+        /// Address to listen on.
+        #[arg(default_value = cosim::live::DEFAULT_ADDR)]
+        addr: std::net::SocketAddr,
+        /// Simulated seconds per wall second.
+        #[arg(long, default_value_t = 1.0, value_parser = positive)]
+        speed: f64,
+        /// Stop at the end of the log.
+        #[arg(long)]
+        once: bool,
     },
     /// Continue a run from a checkpoint (`output.checkpoint_every`) in new processes: the
     /// steps after it, to the scene's end, bit for bit as the run that wrote it.
@@ -162,6 +185,15 @@ pub enum Cmd {
         #[arg(long = "role")]
         role_flag: Option<String>,
     },
+}
+
+/// A positive, finite number.
+fn positive(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v > 0.0 && v.is_finite() => Ok(v),
+        Ok(v) => Err(format!("{v}: give a positive number")),
+        Err(e) => Err(format!("{s}: {e}")),
+    }
 }
 
 #[derive(Debug, Subcommand)]

@@ -30,6 +30,7 @@ mod error;
 mod exchange;
 mod launch;
 mod launcher;
+pub mod live;
 mod liveness;
 mod log;
 pub mod logread;

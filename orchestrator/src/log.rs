@@ -86,6 +86,8 @@ pub struct McapLog {
     sequence: u32,
     last_flush: Instant,
     buf: Vec<u8>,
+    /// The live server that gets every message too (`cosim run --live`).
+    live: Option<crate::live::Live>,
 }
 
 fn nanos(t: f64) -> u64 {
@@ -236,7 +238,14 @@ impl McapLog {
             sequence: 0,
             last_flush: Instant::now(),
             buf: Vec::new(),
+            live: None,
         }
+    }
+
+    /// Send every message from now on to `live` as well; it stops when the log is finished
+    /// or dropped.
+    pub(crate) fn serve_live(&mut self, live: crate::live::Live) {
+        self.live = Some(live);
     }
 
     /// Whether a write error stopped the log.
@@ -261,14 +270,20 @@ impl McapLog {
         Ok(id)
     }
 
-    /// Log `msg` on `topic` at simulation time `t`.
+    /// Log `msg` on `topic` at simulation time `t` (and send it live).
     pub fn write<T: Encode>(&mut self, topic: &'static str, t: f64, msg: &T) -> Result<(), Error> {
-        let Some(writer) = self.writer.as_mut() else {
+        if self.writer.is_none() && self.live.is_none() {
             return Ok(());
-        };
+        }
         self.buf.clear();
         msg.encode(&mut self.buf)
             .map_err(|e| Error::io(format!("encoding {topic}: {e:?}")))?;
+        if let Some(live) = self.live.as_mut() {
+            live.publish(topic, &T::get_message_encoding(), schemas::topics::schema::<T>, nanos(t), &self.buf)?;
+        }
+        let Some(writer) = self.writer.as_mut() else {
+            return Ok(());
+        };
         self.sequence = self.sequence.wrapping_add(1);
         let header = mcap::records::MessageHeader {
             channel_id: 0,

@@ -33,7 +33,22 @@ fn dispatch(command: Cmd) -> Result<ExitCode, Error> {
             out,
             overrides,
             quiet,
-        } => run(&scene, out, &overrides, quiet)?,
+            live,
+            realtime,
+        } => run(&scene, out, &overrides, quiet, live, realtime)?,
+        Cmd::Serve { log, addr, speed, once } => {
+            cosim::stop::install().map_err(|e| Error::io(format!("cannot catch signals: {e}")))?;
+            let options = cosim::live::ServeOptions { addr, speed, once };
+            let served = cosim::live::serve(&log, &options, |addr, n, (t0, t1)| {
+                eprintln!(
+                    "cosim: serving {} on ws://{addr} ({n} messages, t = {} to {} s, {speed} x real time from the first subscription)",
+                    log.display(),
+                    t0 as f64 / 1e9,
+                    t1 as f64 / 1e9
+                )
+            })?;
+            eprintln!("cosim: served {} messages of {}", served.sent, served.messages);
+        }
         Cmd::Resume {
             checkpoint,
             out,
@@ -139,13 +154,21 @@ fn dispatch(command: Cmd) -> Result<ExitCode, Error> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn run(scene: &str, out: Option<std::path::PathBuf>, overrides: &[String], quiet: bool) -> Result<(), Error> {
+fn run(
+    scene: &str,
+    out: Option<std::path::PathBuf>,
+    overrides: &[String],
+    quiet: bool,
+    live: Option<std::net::SocketAddr>,
+    realtime: Option<f64>,
+) -> Result<(), Error> {
     let s = cosim::load_scene(scene, overrides)?;
     cosim::stop::install().map_err(|e| Error::io(format!("cannot catch signals: {e}")))?;
     let source = cosim::scenes::source_name(scene);
     let mut options = cosim::RunOptions::new(out.unwrap_or_else(|| cosim::default_out(scene)));
     options.quiet = quiet;
     options.label = Some(source.clone());
+    (options.live, options.realtime) = (live, realtime);
     let summary = cosim::run(&s, &options)?;
     if !quiet {
         println!("{source}: {}", summary.paragraph(&options.out));

@@ -38,6 +38,10 @@ pub struct RunOptions {
     /// ROLE ...` (default: this executable, which is right for the `cosim` binary; another
     /// program that links the library names the `cosim` binary here).
     pub node_program: Option<PathBuf>,
+    /// Serve the run live on this address too ([`crate::live`]); none: no socket is opened.
+    pub live: Option<std::net::SocketAddr>,
+    /// With `live`: at most this many simulated seconds per wall second.
+    pub realtime: Option<f64>,
 }
 
 impl RunOptions {
@@ -49,6 +53,8 @@ impl RunOptions {
             label: None,
             backend: Backend::Processes,
             node_program: None,
+            live: None,
+            realtime: None,
         }
     }
 
@@ -71,6 +77,12 @@ pub fn run(scene: &Scene, options: &RunOptions) -> Result<Summary, Error> {
     let launcher = Launcher::new(scene, options.backend, options.node_program.as_deref())?;
     let mut log = McapLog::create(&options.out, &scene.to_toml(), &scene.title)?;
     let label = options.label.as_deref().unwrap_or(&scene.title);
+    if let Some(addr) = options.live {
+        let live = crate::live::Live::start(addr, label)?;
+        // Said even when quiet: it is how a viewer finds the run.
+        eprintln!("cosim: {label}: live on ws://{}", live.addr());
+        log.serve_live(live);
+    }
     let result = Run::launch(scene, &launcher)
         .and_then(|mut r| r.take_start(&mut log).map(|()| r))
         .and_then(|r| r.drive(1, label, options, &mut log));
@@ -195,7 +207,11 @@ impl<'a> Run<'a> {
         let mut progress = Progress::new(label, steps, options.quiet);
         let started = Instant::now();
         let mut done = first - 1;
+        let mut pace = options.realtime.map(crate::live::Pace::new);
         for step in first..=steps {
+            if let Some(p) = pace.as_mut() {
+                p.wait(done as f64 * dt);
+            }
             let clock = Clock::new(self.scene, step);
             if let Err(e) = self.step(&clock, log) {
                 if log.failed() {
