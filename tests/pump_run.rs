@@ -12,6 +12,8 @@ struct FluxMsg {
 
 #[derive(Clone, PartialEq, prost::Message)]
 struct MarkedMsg {
+    #[prost(double, tag = "1")]
+    t: f64,
     #[prost(uint64, tag = "2")]
     step: u64,
     #[prost(uint32, repeated, tag = "3")]
@@ -94,9 +96,9 @@ fn the_pump_pumps_regularly_and_without_valves_it_does_not() {
         );
     }
     let marked: Vec<MarkedMsg> = decode(&with, "/fluid/marked");
-    // displacement over the first 12 time units (steps of 0.01; unwrapping by the mean flow is
-    // not needed: no particle travels a whole period of 2 in that time at these speeds)
-    let (first, last) = (&marked[0], marked.iter().rfind(|m| m.step <= 1200).unwrap());
+    // displacement over the first 12 time units (unwrapping by the mean flow is not needed:
+    // no particle travels a whole period of 2 in that time at these speeds)
+    let (first, last) = (&marked[0], marked.iter().rfind(|m| m.t <= 12.0 + 1e-9).unwrap());
     assert_eq!(first.id, last.id);
     assert!(first.id.len() >= 10, "a column of marked particles: {}", first.id.len());
     let moved: f64 = first

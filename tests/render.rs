@@ -70,7 +70,8 @@ fn a_coupled_run_renders_fluid_and_membrane_in_every_panel() {
         };
         let (membrane, fluid) = (strip(is_membrane), strip(is_fluid));
         assert!(membrane > 300, "panel {panel}: {membrane} membrane pixels");
-        assert!(fluid > 20_000, "panel {panel}: {fluid} fluid pixels");
+        // (the panel's axes and pressure colour bar take a third of its 300 px width)
+        assert!(fluid > 8_000, "panel {panel}: {fluid} fluid pixels");
     }
 
     let (code, stdout, stderr) = render(&[
@@ -118,4 +119,36 @@ fn a_log_without_particles_or_membrane_is_named_with_exit_2() {
     let (code, _, stderr) = render(&[f]);
     assert_eq!(code, 2, "{stderr}");
     assert!(stderr.contains(f) && stderr.contains("/fluid/particles"), "{stderr}");
+}
+
+#[test]
+fn an_animation_has_a_frame_per_taken_snapshot_at_the_frame_rate() {
+    let log = out_file("render-animate");
+    let log_s = log.to_str().unwrap();
+    run_ok(&["run", "glass", "--quiet", "--set", "time.t_end=0.1", "--set", "output.particles_every=5", "--out", log_s]);
+    let snapshots = messages(&log).iter().filter(|m| m.0 == "/fluid/particles").count();
+    assert!(snapshots >= 5, "{snapshots}");
+    let gif = log.with_extension("gif");
+    let gif_s = gif.to_str().unwrap();
+    let (code, stdout, stderr) = render(&[
+        log_s, "--animate", gif_s, "--fps", "5", "--every", "2", "--width", "400", "--height", "300", "--track", "0",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let mut options = gif::DecodeOptions::new();
+    options.set_color_output(gif::ColorOutput::RGBA);
+    let mut decoder = options.read_info(std::fs::File::open(&gif).unwrap()).expect("a GIF");
+    assert_eq!((decoder.width(), decoder.height()), (400, 300));
+    let mut delays = Vec::new();
+    while let Some(frame) = decoder.read_next_frame().expect("a frame decodes") {
+        delays.push(frame.delay);
+    }
+    assert_eq!(delays.len(), snapshots.div_ceil(2), "{stdout}");
+    // 5 frames per second: 20 hundredths of a second each.
+    assert!(delays.iter().all(|&d| d == 20), "{delays:?}");
+    // --animate replaces the panels, and a frame rate it cannot show is refused.
+    let (code, _, stderr) = render(&[log_s, "--animate", gif_s, "--times", "0"]);
+    assert_eq!(code, 2, "{stderr}");
+    let (code, _, stderr) = render(&[log_s, "--animate", gif_s, "--fps", "0"]);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("--fps"), "{stderr}");
 }

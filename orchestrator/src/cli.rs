@@ -103,6 +103,16 @@ pub enum Cmd {
         /// Particle ids (the `id` field) whose paths to draw, up to each panel's time.
         #[arg(long, value_delimiter = ',', value_name = "ID,...")]
         track: Vec<u32>,
+        /// Write the run as an animated GIF to this file instead: a frame per particle
+        /// snapshot (per membrane state in a log without particles).
+        #[arg(long, value_name = "OUT.gif", conflicts_with_all = ["out", "times"])]
+        animate: Option<PathBuf>,
+        /// Frames per second of the animation.
+        #[arg(long, default_value_t = 10.0, requires = "animate")]
+        fps: f64,
+        /// Take every N-th snapshot as a frame.
+        #[arg(long, default_value_t = 1, requires = "animate", value_parser = clap::value_parser!(u64).range(1..))]
+        every: u64,
     },
     /// Drive one side of a logged coupled run again with the inputs the log recorded, and
     /// compare its outputs with the logged ones: per quantity the largest and RMS deviation and

@@ -85,13 +85,17 @@ fn dispatch(command: Cmd) -> Result<ExitCode, Error> {
             width,
             height,
             track,
+            animate,
+            fps,
+            every,
         } => {
-            let out = out.unwrap_or_else(|| file.with_extension("png"));
+            let out = animate.clone().or(out).unwrap_or_else(|| file.with_extension("png"));
             let request = cosim::render::Request {
                 times,
                 width,
                 height,
                 track,
+                animate: animate.map(|_| cosim::render::Animation { fps, every: every as usize }),
             };
             render(&file, &out, &request)?
         }

@@ -1,15 +1,17 @@
-//! `cosim render`: pictures of a run from its MCAP log, one panel per instant, in one PNG.
+//! `cosim render`: pictures of a run from its MCAP log, one panel per instant in one PNG, or
+//! the whole run as an animated GIF, one frame per particle snapshot ([`draw`] draws them).
 //!
 //! The log is read twice in streaming mode (no summary needed, so a killed run's log renders
 //! too): once for the times of the particle and membrane messages, once to decode only the
-//! messages the panels and the particle paths need, so memory does not grow with the run.
+//! messages the panels (or frames) and the particle paths need.
 
+mod draw;
+
+use crate::logread::{cloud_particles as particles, CloudParticle as Particle, MembraneStateMsg};
+use crate::Error;
 use foxglove::messages::PointCloud;
 use plotters::prelude::*;
 use prost::Message;
-use schemas::particle::Kind;
-use crate::logread::{cloud_particles as particles, CloudParticle as Particle, MembraneStateMsg};
-use crate::Error;
 use schemas::topics::{FLUID_PARTICLES, MEMBRANE_STATE};
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::fmt;
@@ -25,26 +27,26 @@ const FONTS: &[&str] = &[
     "/usr/share/fonts/dejavu/DejaVuSans.ttf",
     "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
 ];
-const MARGIN: i32 = 8;
-const LABEL_HEIGHT: i32 = 24;
-
-const FLUID_LOW: RGBColor = RGBColor(170, 210, 255);
-const FLUID_HIGH: RGBColor = RGBColor(0, 50, 170);
-const WALL: RGBColor = RGBColor(110, 110, 110);
-const DUMMY: RGBColor = RGBColor(205, 205, 205);
-const RIGID: RGBColor = RGBColor(230, 90, 20);
-const MEMBRANE_PARTICLE: RGBColor = RGBColor(40, 160, 40);
-/// The membrane line eta(x); tests/render.rs counts its pixels.
-const MEMBRANE_LINE: RGBColor = RGBColor(0, 90, 0);
-const TRACK: RGBColor = RGBColor(200, 0, 160);
+/// A tracked particle's path: (t, x, y).
+type Path3 = Vec<(f64, f64, f64)>;
 
 /// What to draw. Empty `times`: [`DEFAULT_PANELS`] instants evenly over the run. `track`: ids
 /// of particles whose paths are drawn (a caller that knows "marked" particles passes theirs).
+/// `animate`: an animated GIF instead of panels.
 pub struct Request {
     pub times: Vec<f64>,
     pub width: u32,
     pub height: u32,
     pub track: Vec<u32>,
+    pub animate: Option<Animation>,
+}
+
+/// The run as an animation: a frame for every `every`-th particle snapshot (for a log without
+/// particles, membrane state), shown at `fps` frames per second.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Animation {
+    pub fps: f64,
+    pub every: usize,
 }
 
 /// One panel as drawn: the instant asked for and the times of the messages nearest it.
@@ -90,9 +92,16 @@ pub fn render(input: &Path, out: &Path, req: &Request) -> Result<Picture, Error>
     if let Some(t) = req.times.iter().find(|t| !t.is_finite()) {
         return Err(bad(format!("time {t} is not a number")));
     }
+    if let Some(a) = req.animate.filter(|a| !(a.fps > 0.0 && a.fps <= 100.0) || a.every == 0) {
+        return Err(Error::bad_input(format!(
+            "--fps {} and --every {}: give a frame rate in (0, 100] and a step of at least 1",
+            a.fps, a.every
+        )));
+    }
     crate::log::refuse_overwriting(input, out, "--out")?;
     let file = crate::logread::LogFile::open(input)?;
     let bytes = file.bytes();
+    let period = periodic_x(&file);
 
     // Pass 1: when each message was logged.
     let (mut cloud_times, mut membrane_times) = (Vec::new(), Vec::new());
@@ -111,7 +120,10 @@ pub fn render(input: &Path, out: &Path, req: &Request) -> Result<Picture, Error>
             "no {FLUID_PARTICLES} and no {MEMBRANE_STATE} messages to draw"
         )));
     }
-    let panel_times = if req.times.is_empty() {
+    let panel_times = if let Some(a) = req.animate {
+        let frames = if cloud_times.is_empty() { &membrane_times } else { &cloud_times };
+        frames.iter().copied().step_by(a.every).collect()
+    } else if req.times.is_empty() {
         (0..DEFAULT_PANELS)
             .map(|i| t0 + (t1 - t0) * i as f64 / (DEFAULT_PANELS - 1) as f64)
             .collect()
@@ -133,7 +145,7 @@ pub fn render(input: &Path, out: &Path, req: &Request) -> Result<Picture, Error>
     let tracked: HashSet<u32> = req.track.iter().copied().collect();
     let mut clouds: HashMap<usize, Vec<Particle>> = HashMap::new();
     let mut states: HashMap<usize, MembraneStateMsg> = HashMap::new();
-    let mut paths: BTreeMap<u32, Vec<(f64, f64, f64)>> = BTreeMap::new();
+    let mut paths: BTreeMap<u32, Path3> = BTreeMap::new();
     let mut counts = (0, 0);
     each_message(bytes, |topic, t, data| {
         match topic {
@@ -178,15 +190,21 @@ pub fn render(input: &Path, out: &Path, req: &Request) -> Result<Picture, Error>
         })
         .collect();
     let labelled = load_font();
-    let scenes: Vec<Scene> = picks
+    let frames: Vec<Frame> = picks
         .iter()
-        .map(|&(c, m)| Scene {
+        .zip(&panels)
+        .map(|(&(c, m), panel)| Frame {
             particles: c.and_then(|i| clouds.get(&i)).map_or(&[], Vec::as_slice),
             membrane: m.and_then(|i| states.get(&i)),
             until: c.map_or(f64::NEG_INFINITY, |i| cloud_times[i]),
+            t: panel.particles.map_or(panel.membrane.unwrap_or(panel.t), |p| p.0),
         })
         .collect();
-    draw(out, req, &panels, &scenes, &paths, labelled)?;
+    let drawn: Vec<&Path3> = paths.values().collect();
+    match req.animate {
+        Some(a) => animate(out, req, a, &frames, &drawn, period, labelled)?,
+        None => tile(out, req, &frames, &drawn, period, labelled)?,
+    }
     Ok(Picture {
         untracked: req.track.iter().copied().filter(|id| !paths.contains_key(id)).collect(),
         panels,
@@ -228,184 +246,129 @@ pub(crate) fn load_font() -> bool {
     })
 }
 
-/// What one panel shows; particle paths are drawn up to `until`, the time of its particles.
-struct Scene<'a> {
+/// What one panel or frame shows: particle paths are drawn up to `until`, the time of its
+/// particles; `t` is the time it is labelled with.
+struct Frame<'a> {
     particles: &'a [Particle],
     membrane: Option<&'a MembraneStateMsg>,
     until: f64,
+    t: f64,
 }
 
-/// The world-to-pixel map of a panel: one scale for x and y, the data centred.
-struct View {
-    x0: f64,
-    y1: f64,
-    scale: f64,
-    left: f64,
-    top: f64,
+/// The period of x of the logged scene (`fluid.periodic_x`), where particle paths wrap.
+fn periodic_x(file: &crate::logread::LogFile) -> Option<f64> {
+    let scene: toml::Table = file.scene_text().ok()?.parse().ok()?;
+    let ends = scene.get("fluid")?.get("periodic_x")?.as_array()?;
+    let end = |i: usize| ends.get(i)?.as_float().or_else(|| ends.get(i)?.as_integer().map(|v| v as f64));
+    Some(end(1)? - end(0)?).filter(|p| *p > 0.0)
 }
 
-impl View {
-    fn px(&self, x: f64, y: f64) -> (i32, i32) {
-        (
-            (self.left + (x - self.x0) * self.scale).round() as i32,
-            (self.top + (self.y1 - y) * self.scale).round() as i32,
-        )
+/// The frames as panels in one PNG: the grid of rows and columns that draws them largest.
+fn tile(out: &Path, req: &Request, frames: &[Frame], paths: &[&Path3], period: Option<f64>, labelled: bool) -> Result<(), Error> {
+    let failed = |e: String| Error::io(format!("{}: {e}", out.display()));
+    make_parent(out)?;
+    let n = frames.len().max(1);
+    let cell = |cols: usize| (req.width / cols as u32, req.height / n.div_ceil(cols) as u32);
+    let style_for = |cols: usize| draw::Style::new(frames, paths, period, labelled, cell(cols));
+    let cols = (1..=n).max_by(|&a, &b| style_for(a).fit(cell(a)).total_cmp(&style_for(b).fit(cell(b)))).unwrap_or(1);
+    let style = style_for(cols);
+    let root = BitMapBackend::new(out, (req.width, req.height)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| failed(e.to_string()))?;
+    for (area, frame) in root.split_evenly((n.div_ceil(cols), cols)).iter().zip(frames) {
+        draw::panel(area, &style, frame, paths, &format!("t = {:.3}", frame.t)).map_err(failed)?;
     }
+    root.present().map_err(|e| failed(e.to_string()))
 }
 
-fn draw(
+/// The frames as an animated GIF at `a.fps`.
+fn animate(
     out: &Path,
     req: &Request,
-    panels: &[Panel],
-    scenes: &[Scene],
-    paths: &BTreeMap<u32, Vec<(f64, f64, f64)>>,
+    a: Animation,
+    frames: &[Frame],
+    paths: &[&Path3],
+    period: Option<f64>,
     labelled: bool,
 ) -> Result<(), Error> {
     let failed = |e: String| Error::io(format!("{}: {e}", out.display()));
-    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| failed(format!("cannot create {}: {e}", dir.display())))?;
+    make_parent(out)?;
+    let style = draw::Style::new(frames, paths, period, labelled, (req.width, req.height));
+    let delay_ms = (1000.0 / a.fps).round() as u32;
+    let root = BitMapBackend::gif(out, (req.width, req.height), delay_ms)
+        .map_err(|e| failed(e.to_string()))?
+        .into_drawing_area();
+    for frame in frames {
+        root.fill(&WHITE).map_err(|e| failed(e.to_string()))?;
+        draw::panel(&root, &style, frame, paths, &format!("t = {:.3}", frame.t)).map_err(failed)?;
+        root.present().map_err(|e| failed(e.to_string()))?;
     }
+    Ok(())
+}
 
-    // The same bounds and scale in every panel, so the panels compare.
-    let mut points: Vec<(f64, f64)> = Vec::new();
-    for s in scenes {
-        points.extend(s.particles.iter().map(|q| (q.x, q.y)));
-        if let Some(m) = s.membrane {
-            points.extend(m.x.iter().copied().zip(m.eta.iter().copied()));
+fn make_parent(out: &Path) -> Result<(), Error> {
+    match out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        Some(dir) => std::fs::create_dir_all(dir)
+            .map_err(|e| Error::io(format!("{}: cannot create {}: {e}", out.display(), dir.display()))),
+        None => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::views::{particle_cloud, ParticleFields};
+
+    /// A log of a periodic channel x in [0, 2): a frame of still wall particles, and particle
+    /// 7 leaving through x = 2 and coming back in at x = 0.
+    fn wrapping_log(path: &Path) {
+        let mut log = crate::log::McapLog::create(path, "[fluid]\nperiodic_x = [0.0, 2.0]\n", "wrap").unwrap();
+        for (step, x) in [1.90, 1.95, 1.99, 0.03, 0.08].into_iter().enumerate() {
+            let (xs, ys) = (vec![0.0, 2.0, 0.0, 2.0, x], vec![0.0, 0.0, 1.0, 1.0, 0.5]);
+            let zero = vec![0.0; 5];
+            let fields = ParticleFields {
+                x: &xs,
+                y: &ys,
+                vx: &zero,
+                vy: &zero,
+                p: &zero,
+                kind: &[1.0, 1.0, 1.0, 1.0, 0.0],
+                id: &[0.0, 1.0, 2.0, 3.0, 7.0],
+            };
+            let t = step as f64 * 0.1;
+            log.write(FLUID_PARTICLES, t, &particle_cloud(t, &fields)).unwrap();
         }
+        log.finish().unwrap();
     }
-    points.extend(paths.values().flatten().map(|&(_, x, y)| (x, y)));
-    let (mut x0, mut x1, mut y0, mut y1) = points.iter().filter(|(x, y)| x.is_finite() && y.is_finite()).fold(
-        (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY),
-        |(a, b, c, d), &(x, y)| (a.min(x), b.max(x), c.min(y), d.max(y)),
-    );
-    if x0 > x1 {
-        (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
-    }
-    let pad = 0.03 * (x1 - x0).max(y1 - y0).max(1e-9);
-    let (x0, x1, y0, y1) = (x0 - pad, x1 + pad, y0 - pad, y1 + pad);
 
-    let label = if labelled { LABEL_HEIGHT } else { 0 };
-    let (w, h) = (req.width as f64, req.height as f64);
-    let fit = |cols: usize| {
-        let rows = panels.len().div_ceil(cols);
-        let cw = w / cols as f64 - 2.0 * MARGIN as f64;
-        let ch = h / rows as f64 - 2.0 * MARGIN as f64 - label as f64;
-        (cw / (x1 - x0)).min(ch / (y1 - y0))
-    };
-    let cols = (1..=panels.len())
-        .max_by(|&a, &b| fit(a).total_cmp(&fit(b)))
-        .unwrap_or(1);
-    let rows = panels.len().div_ceil(cols);
-    let scale = fit(cols).max(1e-9);
-    let radius = (0.45 * spacing(scenes) * scale).round().max(1.0) as i32;
-    let (p_low, p_high) = pressure_range(scenes);
-
-    let root = BitMapBackend::new(out, (req.width, req.height)).into_drawing_area();
-    let err = |e: DrawingAreaErrorKind<_>| failed(e.to_string());
-    root.fill(&WHITE).map_err(err)?;
-    for ((cell, panel), scene) in root.split_evenly((rows, cols)).iter().zip(panels).zip(scenes) {
-        let (cw, ch) = cell.dim_in_pixel();
-        let view = View {
-            x0,
-            y1,
-            scale,
-            left: (cw as f64 - (x1 - x0) * scale) / 2.0,
-            top: label as f64 + (ch as f64 - label as f64 - (y1 - y0) * scale) / 2.0,
+    #[test]
+    fn a_path_that_wraps_through_the_periodic_ends_draws_no_line_across_the_channel() {
+        let dir = std::env::temp_dir().join(format!("cosim-render-wrap-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (log, png) = (dir.join("wrap.mcap"), dir.join("wrap.png"));
+        wrapping_log(&log);
+        let req = Request {
+            times: vec![0.4],
+            width: 600,
+            height: 400,
+            track: vec![7],
+            animate: None,
         };
-        cell.draw(&Rectangle::new(
-            [(0, 0), (cw as i32 - 1, ch as i32 - 1)],
-            RGBColor(225, 225, 225),
-        ))
-        .map_err(err)?;
-        // back to front: dummies, walls, fluid, rigid bodies, membrane particles
-        for kind in [Kind::Dummy, Kind::Wall, Kind::Fluid, Kind::Rigid, Kind::Membrane] {
-            for q in scene.particles.iter().filter(|q| q.kind == Some(kind)) {
-                let color = match kind {
-                    Kind::Fluid => blend(FLUID_LOW, FLUID_HIGH, (q.p - p_low) / (p_high - p_low)),
-                    Kind::Wall => WALL,
-                    Kind::Dummy => DUMMY,
-                    Kind::Rigid => RIGID,
-                    Kind::Membrane => MEMBRANE_PARTICLE,
-                };
-                cell.draw(&Circle::new(view.px(q.x, q.y), radius, color.filled()))
-                    .map_err(err)?;
-            }
-        }
-        for path in paths.values() {
-            let line: Vec<_> = path
-                .iter()
-                .filter(|p| p.0 <= scene.until)
-                .map(|&(_, x, y)| view.px(x, y))
-                .collect();
-            // the path, and a dot where the particle is at the panel's time
-            if let Some(&now) = line.last() {
-                cell.draw(&Circle::new(now, radius + 1, TRACK.filled())).map_err(err)?;
-                cell.draw(&PathElement::new(line, TRACK.stroke_width(2))).map_err(err)?;
-            }
-        }
-        if let Some(m) = scene.membrane {
-            let line = m.x.iter().zip(&m.eta).map(|(&x, &y)| view.px(x, y));
-            cell.draw(&PathElement::new(
-                line.collect::<Vec<_>>(),
-                MEMBRANE_LINE.stroke_width(2),
-            ))
-            .map_err(err)?;
-        }
-        if labelled {
-            let text = format!(
-                "t = {:.3}",
-                panel.particles.map_or(panel.membrane.unwrap_or(panel.t), |p| p.0)
-            );
-            cell.draw(&Text::new(text, (MARGIN, MARGIN / 2), ("sans-serif", 20).into_font()))
-                .map_err(err)?;
-        }
+        render(&log, &png, &req).unwrap();
+        let decoder = png::Decoder::new(std::fs::File::open(&png).unwrap());
+        let mut reader = decoder.read_info().unwrap();
+        let mut buf = vec![0; reader.output_buffer_size()];
+        let info = reader.next_frame(&mut buf).unwrap();
+        let channels = info.color_type.samples();
+        let track: Vec<u32> = buf[..info.buffer_size()]
+            .chunks_exact(channels)
+            .enumerate()
+            .filter(|(_, c)| c[..3] == [200, 0, 160])
+            .map(|(i, _)| i as u32 % info.width)
+            .collect();
+        std::fs::remove_dir_all(&dir).ok();
+        // The path is drawn at both ends of the channel, and nothing of it in the middle half.
+        let (w, x) = (info.width, |f: f64| (f * info.width as f64) as u32);
+        assert!(track.iter().any(|&c| c < x(0.3)) && track.iter().any(|&c| c > x(0.7)), "{track:?} of {w}");
+        assert!(track.iter().all(|&c| c < x(0.3) || c > x(0.7)), "a line across: {track:?} of {w}");
     }
-    root.present().map_err(err)
-}
-
-/// The particle spacing, as the median nearest-neighbour distance of a sample of the first
-/// panel's particles (a log carries no spacing; the dots should just touch).
-fn spacing(scenes: &[Scene]) -> f64 {
-    let Some(ps) = scenes.iter().map(|s| s.particles).find(|p| p.len() > 1) else {
-        return 0.0;
-    };
-    let step = ps.len().div_ceil(200);
-    let mut d: Vec<f64> = (0..ps.len())
-        .step_by(step)
-        .map(|i| {
-            ps.iter()
-                .enumerate()
-                .filter(|&(j, _)| j != i)
-                .map(|(_, q)| (q.x - ps[i].x).hypot(q.y - ps[i].y))
-                .fold(f64::INFINITY, f64::min)
-        })
-        .filter(|d| d.is_finite() && *d > 0.0)
-        .collect();
-    d.sort_by(f64::total_cmp);
-    d.get(d.len() / 2).copied().unwrap_or(0.0)
-}
-
-/// The 2nd and 98th percentiles of the fluid pressure over all panels: a few noisy particles
-/// should not wash out the colours of the rest.
-fn pressure_range(scenes: &[Scene]) -> (f64, f64) {
-    let mut p: Vec<f64> = scenes
-        .iter()
-        .flat_map(|s| s.particles.iter().filter(|q| q.kind == Some(Kind::Fluid)).map(|q| q.p))
-        .filter(|p| p.is_finite())
-        .collect();
-    p.sort_by(f64::total_cmp);
-    let at = |f: f64| {
-        p.get(((p.len() as f64 - 1.0) * f).round() as usize)
-            .copied()
-            .unwrap_or(0.0)
-    };
-    let (low, high) = (at(0.02), at(0.98));
-    (low, if high > low { high } else { low + 1.0 })
-}
-
-fn blend(a: RGBColor, b: RGBColor, s: f64) -> RGBColor {
-    let s = if s.is_finite() { s.clamp(0.0, 1.0) } else { 0.0 };
-    let mix = |u: u8, v: u8| (u as f64 + (v as f64 - u as f64) * s).round() as u8;
-    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
