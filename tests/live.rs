@@ -49,7 +49,17 @@ fn client(url: &str, play: bool) -> Value {
 }
 
 fn wait_ok(mut child: Child, rest: std::thread::JoinHandle<String>, what: &str) -> String {
-    let status = child.wait().expect("cosim ends");
+    let started = Instant::now();
+    let status = loop {
+        if let Some(status) = child.try_wait().expect("cosim's status") {
+            break status;
+        }
+        if started.elapsed() > Duration::from_secs(120) {
+            let _ = child.kill();
+            panic!("{what}: still running after 120 s");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
     let stderr = rest.join().expect("stderr reader");
     assert!(status.success(), "{what}: {status}: {stderr}");
     stderr
@@ -242,4 +252,50 @@ fn listening(pid: u32) -> Vec<String> {
         }
     }
     out
+}
+
+/// The message's field names in a channel's schema (a protobuf descriptor set).
+fn fields(schema_name: &str, data: &[u8]) -> Vec<String> {
+    use prost::Message;
+    let set = foxglove::prost_types::FileDescriptorSet::decode(data).expect("a descriptor set");
+    let (package, name) = schema_name.rsplit_once('.').expect("package.Message");
+    set.file
+        .iter()
+        .filter(|f| f.package() == package)
+        .flat_map(|f| &f.message_type)
+        .filter(|m| m.name() == name)
+        .flat_map(|m| m.field.iter().map(|f| f.name().to_string()))
+        .collect()
+}
+
+#[test]
+fn the_foxglove_layout_shows_topics_and_fields_a_pump_run_logs() {
+    let layout: Value =
+        serde_json::from_str(&std::fs::read_to_string(repo_root().join("docs/foxglove-layout.json")).unwrap())
+            .expect("docs/foxglove-layout.json is JSON");
+    let log = out_file("live-layout");
+    // Past the first forcing period, so that /fluid/flux has a message.
+    run_ok(&run_args("pump", &log, &["time.t_end=2.1"]));
+    let channels = log_channels(&log);
+    let configs = layout["configById"].as_object().expect("configById");
+    let mut checked = 0;
+    for (id, config) in configs {
+        let plotted = config["paths"].as_array().into_iter().flatten().map(|p| p["value"].as_str().unwrap());
+        let shown = config["topics"].as_object().into_iter().flat_map(|t| t.keys().map(String::as_str));
+        for path in plotted.chain(shown) {
+            let (topic, field) = match path.split_once('.') {
+                Some((t, f)) => (t, Some(f)),
+                None => (path, None),
+            };
+            let (schema, _, data, _) = channels.get(topic).unwrap_or_else(|| panic!("{id}: {topic} is not in a pump log"));
+            if let Some(field) = field {
+                assert!(fields(schema, data).iter().any(|f| f == field), "{id}: {schema} has no field {field}");
+            }
+            checked += 1;
+        }
+    }
+    assert!(checked >= 10, "{checked} topics and fields in the layout");
+    // The panels the layout arranges are the ones it configures.
+    let arranged = layout["layout"].to_string();
+    assert!(configs.keys().all(|id| arranged.contains(id.as_str())), "{arranged}");
 }

@@ -143,6 +143,7 @@ fn an_animation_has_a_frame_per_taken_snapshot_at_the_frame_rate() {
         delays.push(frame.delay);
     }
     assert_eq!(delays.len(), snapshots.div_ceil(2), "{stdout}");
+    assert!(stdout.contains(&format!("{} frames at 5 per second, 400x300", delays.len())), "{stdout}");
     // 5 frames per second: 20 hundredths of a second each.
     assert!(delays.iter().all(|&d| d == 20), "{delays:?}");
     // --animate replaces the panels, and a frame rate it cannot show is refused.

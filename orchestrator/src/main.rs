@@ -194,21 +194,21 @@ fn render(file: &std::path::Path, out: &std::path::Path, request: &cosim::render
             picture.untracked
         );
     }
-    for panel in &picture.panels {
-        println!("{panel}");
-    }
     let labels = if picture.labelled {
         ""
     } else {
         " (no font found: panels unlabelled)"
     };
-    println!(
-        "{}: {} panels, {}x{}{labels}",
-        out.display(),
-        picture.panels.len(),
-        request.width,
-        request.height
-    );
+    let (w, h, n) = (request.width, request.height, picture.panels.len());
+    match request.animate {
+        Some(a) => println!("{}: {n} frames at {} per second, {w}x{h}{labels}", out.display(), a.fps),
+        None => {
+            for panel in &picture.panels {
+                println!("{panel}");
+            }
+            println!("{}: {n} panels, {w}x{h}{labels}", out.display());
+        }
+    }
     Ok(())
 }
 

@@ -19,9 +19,14 @@ import base64
 import json
 import struct
 import sys
+import time
 
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
+
+# The whole session, at most: a server that never closes is a failure, not a hang.
+DEADLINE_SECONDS = 120
 
 
 SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
@@ -48,7 +53,12 @@ def main(url, topics, play):
     by_subscription, classes, next_id = {}, {}, 0
     with connect(url, subprotocols=SUBPROTOCOLS, max_size=None, open_timeout=20) as ws:
         report["subprotocol"] = ws.subprotocol
-        for frame in ws:
+        deadline = time.monotonic() + DEADLINE_SECONDS
+        while True:
+            try:
+                frame = ws.recv(timeout=max(deadline - time.monotonic(), 0.001))
+            except ConnectionClosed:
+                break
             if isinstance(frame, str):
                 msg = json.loads(frame)
                 if msg["op"] == "serverInfo":
