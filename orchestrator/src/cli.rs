@@ -30,8 +30,9 @@ pub enum Cmd {
         /// No progress bar and no summary.
         #[arg(long, short)]
         quiet: bool,
-        /// Serve the run while it runs to Foxglove (its WebSocket protocol) on ADDR, every
-        /// channel the log gets (after the scene: `cosim run pump --live`).
+        /// Serve the run while it runs to Foxglove (its WebSocket protocol) on ADDR (default
+        /// 127.0.0.1:8765; port 0: a free one), every channel the log gets. Put it after the
+        /// scene: `cosim run pump --live`.
         #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = cosim::live::DEFAULT_ADDR)]
         live: Option<std::net::SocketAddr>,
         /// With --live: at most F simulated seconds per wall second (for demonstrations).
