@@ -23,7 +23,7 @@ fn shortened(cmd: &str) -> Option<String> {
         ["cosim", "bench", "droplet"] => "",
         ["cosim", "scenes" | "validate" | "render" | "replay" | "resume" | "repair", ..] => "",
         // It serves until stopped: stopped as Ctrl-C stops it.
-        ["cosim", "serve", ..] => return Some(format!("timeout -s INT 3 {cmd}")),
+        ["cosim", "serve", ..] => return Some(format!("timeout --preserve-status -s INT 3 {cmd}")),
         // --list, --print, --dry-run and --plan run no point.
         ["cosim", "study", ..] if ["--list", "--print", "--dry-run", "--plan"].iter().any(|f| words.contains(f)) => "",
         [exe, ..] if exe.ends_with("/ppe_bound") => "",

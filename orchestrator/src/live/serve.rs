@@ -327,7 +327,7 @@ mod tests {
         // Seeks outside the log land on its ends; a bad speed is ignored.
         let state = s.control(request(PlaybackCommand::Pause, f32::NAN, Some(1000)));
         assert_eq!((state.current_time, state.playback_speed), (40, 2.0));
-        assert_eq!(s.lock().next, 5);
+        assert_eq!(s.lock().next, 4, "the last message, at the end time, is still to play");
     }
 
     #[test]
