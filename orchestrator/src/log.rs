@@ -270,7 +270,7 @@ impl McapLog {
         Ok(id)
     }
 
-    /// Log `msg` on `topic` at simulation time `t` (and send it live).
+    /// Log `msg` on `topic` at simulation time `t` (and send it live, after the log has it).
     pub fn write<T: Encode>(&mut self, topic: &'static str, t: f64, msg: &T) -> Result<(), Error> {
         if self.writer.is_none() && self.live.is_none() {
             return Ok(());
@@ -278,9 +278,15 @@ impl McapLog {
         self.buf.clear();
         msg.encode(&mut self.buf)
             .map_err(|e| Error::io(format!("encoding {topic}: {e:?}")))?;
+        let logged = self.record::<T>(topic, t);
         if let Some(live) = self.live.as_mut() {
             live.publish(topic, &T::get_message_encoding(), schemas::topics::schema::<T>, nanos(t), &self.buf)?;
         }
+        logged
+    }
+
+    /// Write the message encoded in `buf` to the file, if the log writes one.
+    fn record<T: Encode>(&mut self, topic: &'static str, t: f64) -> Result<(), Error> {
         let Some(writer) = self.writer.as_mut() else {
             return Ok(());
         };
