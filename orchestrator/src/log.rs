@@ -95,7 +95,7 @@ fn nanos(t: f64) -> u64 {
 }
 
 /// Make `path`'s folder; a parent that is a file is named as such.
-fn make_parent(path: &Path) -> Result<(), Error> {
+pub(crate) fn make_parent(path: &Path) -> Result<(), Error> {
     let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) else {
         return Ok(());
     };

@@ -43,30 +43,36 @@ pub(super) struct Style {
     y1: f64,
     scale: f64,
     radius: i32,
+    /// The particle spacing in lengths, for the dots' radius.
+    spacing: f64,
     pressure: Option<(f64, f64)>,
     period: Option<f64>,
     labelled: bool,
 }
 
 impl Style {
-    /// The style of `frames` and `paths` drawn in panels of `cell` pixels.
-    pub(super) fn new(frames: &[Frame], paths: &[&Path3], period: Option<f64>, labelled: bool, cell: (u32, u32)) -> Self {
+    /// The style of `frames` and `paths`, to be [`Style::sized`] for its panels.
+    pub(super) fn new(frames: &[Frame], paths: &[&Path3], period: Option<f64>, labelled: bool) -> Self {
         let (x0, x1, y0, y1) = bounds(frames, paths);
-        let pressure = pressure_range(frames);
-        let mut style = Style {
+        Style {
             x0,
             x1,
             y0,
             y1,
             scale: 1.0,
             radius: 1,
-            pressure,
+            spacing: spacing(frames),
+            pressure: pressure_range(frames),
             period,
             labelled,
-        };
-        style.scale = style.fit(cell);
-        style.radius = (0.45 * spacing(frames) * style.scale).round().max(1.0) as i32;
-        style
+        }
+    }
+
+    /// This style drawn in panels of `cell` pixels: its scale and the dots' radius.
+    pub(super) fn sized(mut self, cell: (u32, u32)) -> Self {
+        self.scale = self.fit(cell);
+        self.radius = (0.45 * self.spacing * self.scale).round().max(1.0) as i32;
+        self
     }
 
     /// Pixels around the picture in a panel: (left, top, right, bottom).

@@ -266,12 +266,12 @@ fn periodic_x(file: &crate::logread::LogFile) -> Option<f64> {
 /// The frames as panels in one PNG: the grid of rows and columns that draws them largest.
 fn tile(out: &Path, req: &Request, frames: &[Frame], paths: &[&Path3], period: Option<f64>, labelled: bool) -> Result<(), Error> {
     let failed = |e: String| Error::io(format!("{}: {e}", out.display()));
-    make_parent(out)?;
+    crate::log::make_parent(out)?;
     let n = frames.len().max(1);
     let cell = |cols: usize| (req.width / cols as u32, req.height / n.div_ceil(cols) as u32);
-    let style_for = |cols: usize| draw::Style::new(frames, paths, period, labelled, cell(cols));
-    let cols = (1..=n).max_by(|&a, &b| style_for(a).fit(cell(a)).total_cmp(&style_for(b).fit(cell(b)))).unwrap_or(1);
-    let style = style_for(cols);
+    let style = draw::Style::new(frames, paths, period, labelled);
+    let cols = (1..=n).max_by(|&a, &b| style.fit(cell(a)).total_cmp(&style.fit(cell(b)))).unwrap_or(1);
+    let style = style.sized(cell(cols));
     let root = BitMapBackend::new(out, (req.width, req.height)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| failed(e.to_string()))?;
     for (area, frame) in root.split_evenly((n.div_ceil(cols), cols)).iter().zip(frames) {
@@ -291,8 +291,8 @@ fn animate(
     labelled: bool,
 ) -> Result<(), Error> {
     let failed = |e: String| Error::io(format!("{}: {e}", out.display()));
-    make_parent(out)?;
-    let style = draw::Style::new(frames, paths, period, labelled, (req.width, req.height));
+    crate::log::make_parent(out)?;
+    let style = draw::Style::new(frames, paths, period, labelled).sized((req.width, req.height));
     let delay_ms = (1000.0 / a.fps).round() as u32;
     let root = BitMapBackend::gif(out, (req.width, req.height), delay_ms)
         .map_err(|e| failed(e.to_string()))?
@@ -303,14 +303,6 @@ fn animate(
         root.present().map_err(|e| failed(e.to_string()))?;
     }
     Ok(())
-}
-
-fn make_parent(out: &Path) -> Result<(), Error> {
-    match out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        Some(dir) => std::fs::create_dir_all(dir)
-            .map_err(|e| Error::io(format!("{}: cannot create {}: {e}", out.display(), dir.display()))),
-        None => Ok(()),
-    }
 }
 
 #[cfg(test)]
