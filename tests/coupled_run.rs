@@ -44,9 +44,9 @@ struct FluidDiagnosticsMsg {
     fluid_area: f64,
 }
 
-/// The amplitude of the first Fourier mode cos(2 pi x / L) of each logged membrane state,
-/// and its angular frequency from the mean spacing of the zero crossings.
-fn mode_frequency(path: &Path) -> (f64, Vec<f64>) {
+/// The time and amplitude of the first Fourier mode cos(2 pi x / L) of each logged membrane
+/// state.
+fn mode_series(path: &Path) -> (Vec<f64>, Vec<f64>) {
     let states: Vec<MembraneStateMsg> = decode(path, "/membrane/state");
     let length = 1.0;
     let (mut times, mut amp) = (Vec::new(), Vec::new());
@@ -60,15 +60,43 @@ fn mode_frequency(path: &Path) -> (f64, Vec<f64>) {
         times.push(s.t);
         amp.push(2.0 * a / length);
     }
-    let mut crossings = Vec::new();
-    for i in 1..amp.len() {
-        if (amp[i - 1] > 0.0) != (amp[i] > 0.0) {
-            crossings.push(times[i - 1] + (times[i] - times[i - 1]) * amp[i - 1] / (amp[i - 1] - amp[i]));
-        }
-    }
+    (times, amp)
+}
+
+/// Linear interpolation of the zero crossings of `amp` over `times`: all, or the upward ones.
+fn zero_crossings(times: &[f64], amp: &[f64], upward_only: bool) -> Vec<f64> {
+    (1..amp.len())
+        .filter(|&i| if upward_only { amp[i - 1] < 0.0 && amp[i] >= 0.0 } else { (amp[i - 1] > 0.0) != (amp[i] > 0.0) })
+        .map(|i| times[i - 1] + (times[i] - times[i - 1]) * amp[i - 1] / (amp[i - 1] - amp[i]))
+        .collect()
+}
+
+/// The amplitude of the first mode of each logged membrane state, and its angular frequency
+/// from the mean spacing of the zero crossings.
+fn mode_frequency(path: &Path) -> (f64, Vec<f64>) {
+    let (times, amp) = mode_series(path);
+    let crossings = zero_crossings(&times, &amp, false);
     assert!(crossings.len() >= 3, "too few zero crossings: {crossings:?}");
     let half = (crossings[crossings.len() - 1] - crossings[0]) / (crossings.len() - 1) as f64;
     (std::f64::consts::PI / half, amp)
+}
+
+/// The first mode's largest |amplitude| in each whole period between upward zero crossings.
+fn mode_peaks(path: &Path) -> Vec<f64> {
+    let (times, amp) = mode_series(path);
+    let c = zero_crossings(&times, &amp, true);
+    let peaks: Vec<f64> = c
+        .windows(2)
+        .map(|w| times.iter().zip(&amp).filter(|(t, _)| **t >= w[0] && **t < w[1]).fold(0.0_f64, |m, (_, a)| m.max(a.abs())))
+        .collect();
+    assert!(peaks.len() >= 2, "fewer than two whole periods: crossings {c:?}");
+    peaks
+}
+
+/// The amplitude the first mode keeps per period, from the first whole period to the last.
+fn kept_per_period(path: &Path) -> f64 {
+    let peaks = mode_peaks(path);
+    (peaks[peaks.len() - 1] / peaks[0]).powf(1.0 / (peaks.len() - 1) as f64)
 }
 
 /// Start `cosim run glass` to `t_end`; returns it and its two node processes, once both run.
@@ -258,6 +286,44 @@ fn a_potential_flow_fluid_from_outside_keeps_linear_theory_s_period() {
     let out = out_file("potential-fixed-ends");
     let stderr = run_fails(&["run", "glass", "--quiet", "--set", &command, "--set", "fluid.solver=\"potential-flow\"", "--out", out.to_str().unwrap()]);
     assert!(stderr.contains("the fluid node") && stderr.contains("the layer is periodic"), "{stderr}");
+}
+
+/// The energy-conserving membrane (`dmf-newmark`) on the exact linear fluid
+/// (examples/python/fluid_potential.py): implicit coupling keeps the mode's amplitude, and
+/// explicit coupling loses what its lag of one step in the added-mass force costs,
+/// exp(-pi m_a / (sigma + m_a) omega dt) a period, at every dt.
+#[test]
+fn explicit_coupling_loses_the_lag_s_share_a_period_and_implicit_keeps_the_amplitude() {
+    let script = repo_root().join("examples/python/fluid_potential.py");
+    let command = format!("fluid.command=[\"{}\", \"{}\"]", python_exe().display(), script.display());
+    let k = 2.0 * std::f64::consts::PI;
+    let added = 1.0 / (k * (k * 0.25).tanh());
+    let omega = linear_theory_omega(0.0);
+    for (scheme, dt) in [("explicit", 0.0025), ("explicit", 0.01), ("implicit", 0.005)] {
+        let out = out_file(&format!("lag-{scheme}-{dt}"));
+        let (scheme_key, dt_key) = (format!("coupling.scheme={scheme}"), format!("time.dt={dt}"));
+        let sets = [&command[..], "fluid.solver=\"potential-flow\"", "membrane.solver=dmf-newmark", &scheme_key, &dt_key];
+        run_ok(&run_args("membrane-wave", &out, &sets));
+        let kept = kept_per_period(&out);
+        let lag = if scheme == "explicit" { dt } else { 0.0 };
+        let law = (-std::f64::consts::PI * added / (0.3 + added) * omega * lag).exp();
+        eprintln!("{scheme} dt {dt}: kept {kept:.5} a period, the lag law {law:.5}");
+        // 0.974 and 0.900 for explicit: a lag of half a step or two steps is 1.3-10 % off
+        assert!((kept - law).abs() < 2e-3, "{scheme} at dt {dt}: kept {kept} a period, the lag law {law}");
+    }
+}
+
+/// The same on the MPS fluid at the scene's resolution: implicit coupling, which has no lag,
+/// keeps the inviscid mode's amplitude within 3 % a period (explicit coupling: 0.89).
+#[test]
+fn the_mps_layer_keeps_an_inviscid_mode_s_amplitude_under_implicit_coupling() {
+    let out = out_file("mps-energy-implicit");
+    run_ok(&run_args("membrane-wave", &out, &["membrane.solver=dmf-newmark", "coupling.scheme=implicit", "time.t_end=3.0"]));
+    let peaks = mode_peaks(&out);
+    let kept = kept_per_period(&out);
+    eprintln!("peaks {peaks:?}: kept {kept:.4} a period");
+    assert!(peaks.len() >= 3, "three whole periods: {peaks:?}");
+    assert!((kept - 1.0).abs() < 0.03, "kept {kept} a period: {peaks:?}");
 }
 
 #[test]
