@@ -18,11 +18,24 @@ pub fn beyond(r2: f64, re: f64) -> bool {
     r2 > re * re * (1.0 + 1e-12)
 }
 
+/// How near the cutoff (relative to r_e) a pair counts as outside it.
+const CUTOFF_TIE: f64 = 1e-9;
+
+/// Whether a pair at distance r is inside the radius re of a kernel that does not vanish
+/// there (the higher-order Laplacian's, the density rate's). A pair at re within rounding is
+/// outside, whatever the last bits of its coordinates: boundary particles stand on the lattice
+/// or a column above the membrane, so a radius of whole spacings (`r_e_laplacian = 4`) puts
+/// pairs exactly on it, and a kernel's jump there would follow the rounding of eta.
+#[inline]
+pub fn within_cutoff(r: f64, re: f64) -> bool {
+    r > 0.0 && r < re * (1.0 - CUTOFF_TIE)
+}
+
 /// Kernel of Khayyer & Gotoh's (2010) higher-order Laplacian in 2-D: w'' - w'/r = 3 r_e / r^3
 /// for the weight above (before normalisation).
 #[inline]
 pub fn weight_hl(r: f64, re: f64) -> f64 {
-    if r < re && r > 0.0 {
+    if within_cutoff(r, re) {
         3.0 * re / (r * r * r)
     } else {
         0.0

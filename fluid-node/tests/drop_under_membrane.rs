@@ -428,3 +428,54 @@ fn the_liquid_under_a_drop_membrane_has_the_membrane_volume() {
         );
     }
 }
+
+/// The loads answer a change of the boundary smoothly, down to rounding: after the drop has
+/// settled for a while, one step from the same state with eta moved by eps sin(3x) on the
+/// wet nodes (eta_t unchanged) changes the loads in proportion to eps, from eps = 1e-12 to
+/// 1e-7. Implicit coupling iterates on exactly this map: a kernel that jumps at its cutoff
+/// where boundary particles stand at a whole number of spacings apart (`r_e_laplacian = 4`)
+/// made a change of 1e-14 in eta move the loads by 1e-3 of their size, and no step of the
+/// drop converged.
+#[test]
+fn the_loads_follow_a_small_change_of_the_boundary_in_proportion() {
+    for solver in ["mps-hs-hl", "mps"] {
+        let text = scene(solver, &parabola(), [0.70711, -0.70711], 160, 0.025);
+        let scene = load_scene("drop.toml", &text, &[]).unwrap_or_else(|e| panic!("{e}"));
+        let spec = interface_of(&scene).unwrap().unwrap();
+        let (dt, eta0) = (scene.time.dt, spec.eta0.clone());
+        let mut f = build_coupled(&scene.fluid, dt, Some(spec.clone())).unwrap_or_else(|e| panic!("{e}"));
+        let still = vec![0.0; eta0.len()];
+        for _ in 0..20 {
+            f.set_interface(&eta0, &still).unwrap();
+            f.step(dt).unwrap();
+        }
+        let saved = f.save();
+        let h = spec.length / spec.elements as f64;
+        let mut response = |eps: f64| -> Vec<f64> {
+            let eta: Vec<f64> = eta0
+                .iter()
+                .enumerate()
+                .map(|(i, &e)| if e > 0.0 { e + eps * (3.0 * i as f64 * h).sin() } else { e })
+                .collect();
+            f.restore(&saved);
+            f.set_interface(&eta, &still).unwrap();
+            f.step(dt).unwrap();
+            let (fp, fv) = f.loads();
+            fp.iter().chain(fv).copied().collect()
+        };
+        let base = response(0.0);
+        let norm = base.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let gain: Vec<f64> = [1e-12, 1e-10, 1e-7]
+            .iter()
+            .map(|&eps| {
+                let moved = response(eps);
+                moved.iter().zip(&base).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt() / (norm * eps)
+            })
+            .collect();
+        eprintln!("{solver}: |dH| / (|H| eps) = {gain:?}");
+        assert!(gain[2] > 0.0, "{solver}: the loads do not depend on eta");
+        for g in &gain[..2] {
+            assert!((g / gain[2] - 1.0).abs() < 0.01, "{solver}: |dH| / (|H| eps) = {gain:?}, not proportional");
+        }
+    }
+}

@@ -26,7 +26,7 @@
 //! Gotoh (2008), which vanishes for a linear pressure on a full neighbourhood, so it cannot
 //! hold a column of water at rest.
 
-use crate::kernel::{beyond, weight_hl, Reference};
+use crate::kernel::{beyond, weight_hl, within_cutoff, Reference};
 use super::{Scheme, SourceInput};
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -63,7 +63,7 @@ impl Scheme for HsHl {
                 continue;
             }
             let r = r2.sqrt();
-            if r < k.re && r > 0.0 {
+            if within_cutoff(r, k.re) {
                 let vj = flow(j);
                 dndt -= k.re * (d[0] * (vj[0] - vi[0]) + d[1] * (vj[1] - vi[1])) / (r2 * r);
             }
