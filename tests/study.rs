@@ -207,7 +207,7 @@ fn bad_study_files_are_refused_naming_the_file_and_the_key() {
 fn every_built_in_study_parses_and_resolves_its_points() {
     let list = run_ok(&["study", "--list"]);
     let names: Vec<&str> = list.lines().filter_map(|l| l.split_whitespace().next()).collect();
-    for want in ["membrane", "membrane-wave", "dam-break", "hydrostatic", "droplet", "pump"] {
+    for want in ["membrane", "membrane-wave", "energy", "dam-break", "hydrostatic", "droplet", "pump"] {
         assert!(names.contains(&want), "{want} in {list}");
     }
     for name in names {

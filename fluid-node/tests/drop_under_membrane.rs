@@ -432,10 +432,10 @@ fn the_liquid_under_a_drop_membrane_has_the_membrane_volume() {
 /// The loads answer a change of the boundary smoothly, down to rounding: after the drop has
 /// settled for a while, one step from the same state with eta moved by eps sin(3x) on the
 /// wet nodes (eta_t unchanged) changes the loads in proportion to eps, from eps = 1e-12 to
-/// 1e-7. Implicit coupling iterates on exactly this map: a kernel that jumps at its cutoff
-/// where boundary particles stand at a whole number of spacings apart (`r_e_laplacian = 4`)
-/// made a change of 1e-14 in eta move the loads by 1e-3 of their size, and no step of the
-/// drop converged.
+/// 1e-7. Implicit coupling iterates on exactly this map. A kernel that jumps at its cutoff,
+/// where boundary particles stand a whole number of spacings apart (`r_e_laplacian = 4`),
+/// would let a change of 1e-14 in eta move the loads by 1e-3 of their size, and no step of
+/// the drop would converge.
 #[test]
 fn the_loads_follow_a_small_change_of_the_boundary_in_proportion() {
     for solver in ["mps-hs-hl", "mps"] {

@@ -23,6 +23,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 pub const BUILT_IN: &[(&str, &str)] = &[
     ("membrane", include_str!("../studies/membrane.toml")),
     ("membrane-wave", include_str!("../studies/membrane-wave.toml")),
+    ("energy", include_str!("../studies/energy.toml")),
     ("dam-break", include_str!("../studies/dam-break.toml")),
     ("hydrostatic", include_str!("../studies/hydrostatic.toml")),
     ("droplet", include_str!("../studies/droplet.toml")),
