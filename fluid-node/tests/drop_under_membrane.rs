@@ -439,7 +439,7 @@ fn the_liquid_under_a_drop_membrane_has_the_membrane_volume() {
 #[test]
 fn the_loads_follow_a_small_change_of_the_boundary_in_proportion() {
     for solver in ["mps-hs-hl", "mps"] {
-        let text = scene(solver, &parabola(), [0.70711, -0.70711], 160, 0.025);
+        let text = scene(solver, &parabola(), [0.6, -0.8], 160, 0.025);
         let scene = load_scene("drop.toml", &text, &[]).unwrap_or_else(|e| panic!("{e}"));
         let spec = interface_of(&scene).unwrap().unwrap();
         let (dt, eta0) = (scene.time.dt, spec.eta0.clone());
