@@ -121,21 +121,18 @@ fn solve(cols: &[&(Vec<f64>, Vec<f64>)], r: &[f64], filter: f64) -> Option<(Vec<
         let rr = qr.r();
         let diag: Vec<f64> = (0..kept.len()).map(|j| rr[(j, j)].abs()).collect();
         let norm = |j: usize| cols[kept[j]].0.iter().map(|a| a * a).sum::<f64>().sqrt();
-        // drop the oldest column that is (nearly) dependent on the newer ones, then retry
-        match (0..kept.len())
-            .rev()
-            .find(|&j| diag[j].is_nan() || diag[j] <= filter * norm(j))
-        {
-            Some(j) => {
-                kept.remove(j);
-                continue;
-            }
-            None => {
-                let rhs = -(qr.q().transpose() * DVector::from_column_slice(r));
-                let alpha = rr.solve_upper_triangular(&rhs)?;
-                return Some((alpha.iter().copied().collect(), kept));
-            }
+        // Drop the columns that are (nearly) dependent on the newer ones, then retry. A
+        // column's diagonal depends on the newer columns only, and dropping a column can
+        // only raise the older ones', so dropping them all at once keeps the set that
+        // dropping the oldest one at a time would: one QR more, not one per column.
+        let dependent: Vec<bool> = (0..kept.len()).map(|j| diag[j].is_nan() || diag[j] <= filter * norm(j)).collect();
+        if dependent.iter().any(|&d| d) {
+            kept = kept.iter().zip(&dependent).filter(|(_, &d)| !d).map(|(&c, _)| c).collect();
+            continue;
         }
+        let rhs = -(qr.q().transpose() * DVector::from_column_slice(r));
+        let alpha = rr.solve_upper_triangular(&rhs)?;
+        return Some((alpha.iter().copied().collect(), kept));
     }
 }
 
