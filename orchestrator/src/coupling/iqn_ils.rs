@@ -150,6 +150,48 @@ mod tests {
         assert!(its <= 8 + 5, "{its} iterations");
     }
 
+    /// The filter as preCICE states it: drop the oldest dependent column, factor again,
+    /// repeat. `solve` drops all at once; it must keep the same columns.
+    fn kept_one_at_a_time(cols: &[&(Vec<f64>, Vec<f64>)], filter: f64) -> Vec<usize> {
+        let mut kept: Vec<usize> = (0..cols.len()).collect();
+        loop {
+            let v = DMatrix::from_fn(cols[0].0.len(), kept.len(), |i, j| cols[kept[j]].0[i]);
+            let rr = v.qr().r();
+            let norm = |j: usize| cols[kept[j]].0.iter().map(|a| a * a).sum::<f64>().sqrt();
+            match (0..kept.len()).rev().find(|&j| rr[(j, j)].abs() <= filter * norm(j)) {
+                Some(j) => {
+                    kept.remove(j);
+                }
+                None => return kept,
+            }
+        }
+    }
+
+    #[test]
+    fn the_filter_drops_the_same_columns_at_once_as_one_at_a_time() {
+        // 12 columns in 20 unknowns, every third nearly a combination of the two before it
+        let mut seed = 7u64;
+        let mut rand = move || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut cols: Vec<(Vec<f64>, Vec<f64>)> = Vec::new();
+        for c in 0..12 {
+            let col: Vec<f64> = if c % 3 == 2 {
+                let (a, b) = (&cols[c - 1].0, &cols[c - 2].0);
+                a.iter().zip(b).map(|(x, y)| 0.7 * x - 0.4 * y + 1e-3 * rand()).collect()
+            } else {
+                (0..20).map(|_| rand()).collect()
+            };
+            cols.push((col, vec![0.0; 20]));
+        }
+        let refs: Vec<&(Vec<f64>, Vec<f64>)> = cols.iter().collect();
+        let r: Vec<f64> = (0..20).map(|_| rand()).collect();
+        let (_, kept) = solve(&refs, &r, QR2_LIMIT).expect("columns left");
+        assert_eq!(kept, kept_one_at_a_time(&refs, QR2_LIMIT));
+        assert_eq!(kept.len(), 8, "the four dependent columns dropped: {kept:?}");
+    }
+
     #[test]
     fn iqn_ils_reuse_speeds_up_the_next_step() {
         let mut acc = IqnIls::new(0.1, 4);
