@@ -97,25 +97,17 @@ fn the_pump_pumps_regularly_and_without_valves_it_does_not() {
         );
     }
     let marked: Vec<MarkedMsg> = decode(&with, "/fluid/marked");
-    // displacement over the first 12 time units (unwrapping by the mean flow is not needed:
-    // no particle travels a whole period of 2 in that time at these speeds)
-    let (first, last) = (&marked[0], marked.iter().rfind(|m| m.t <= 12.0 + 1e-9).unwrap());
+    // displacement over the first 12 time units, unwrapped through the period of 2 snapshot
+    // by snapshot (a quarter time unit apart: far less than half a period at these speeds,
+    // while over the whole window the mean flow carries a particle more than half a period)
+    let window: Vec<&MarkedMsg> = marked.iter().filter(|m| m.t <= 12.0 + 1e-9).collect();
+    let (first, last) = (window[0], window[window.len() - 1]);
     assert_eq!(first.id, last.id);
     assert!(first.id.len() >= 10, "a column of marked particles: {}", first.id.len());
-    let moved: f64 = first
-        .x
-        .iter()
-        .zip(&last.x)
-        .map(|(a, b)| {
-            let d = b - a;
-            if d < -1.0 {
-                d + 2.0
-            } else if d > 1.0 {
-                d - 2.0
-            } else {
-                d
-            }
-        })
+    assert!(window.windows(2).all(|w| w[0].id == w[1].id), "the same particles in every snapshot");
+    let wrap = |d: f64| d - 2.0 * (d / 2.0).round();
+    let moved: f64 = (0..first.x.len())
+        .map(|i| window.windows(2).map(|w| wrap(w[1].x[i] - w[0].x[i])).sum::<f64>())
         .sum::<f64>()
         / first.x.len() as f64;
     assert!(moved > 0.0, "the marked particles drift in +x: {moved}");
@@ -126,7 +118,7 @@ fn the_pump_pumps_regularly_and_without_valves_it_does_not() {
         "pump",
         "--quiet",
         "--set",
-        "time.t_end=4",
+        "time.t_end=10",
         "--set",
         "fluid.valves=[]",
         "--out",
@@ -136,10 +128,13 @@ fn the_pump_pumps_regularly_and_without_valves_it_does_not() {
         .iter()
         .map(|f| f.area)
         .collect();
-    assert_eq!(bare.len(), 2);
+    assert_eq!(bare.len(), 5);
+    // the mean of periods 2-5: one period alone scatters by about 0.005, near a tenth of the
+    // valved flux
+    let bare_mean = bare[1..].iter().sum::<f64>() / 4.0;
     assert!(
-        bare[1].abs() < 0.1 * mean,
-        "without valves the net flux is near zero: {bare:?} against {mean}"
+        bare_mean.abs() < 0.1 * mean,
+        "without valves the net flux is near zero: {bare:?} (mean of periods 2-5 {bare_mean}) against {mean}"
     );
 }
 
