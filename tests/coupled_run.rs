@@ -81,22 +81,26 @@ fn mode_frequency(path: &Path) -> (f64, Vec<f64>) {
     (std::f64::consts::PI / half, amp)
 }
 
-/// The first mode's largest |amplitude| in each whole period between upward zero crossings.
-fn mode_peaks(path: &Path) -> Vec<f64> {
-    let (times, amp) = mode_series(path);
-    let c = zero_crossings(&times, &amp, true);
-    let peaks: Vec<f64> = c
-        .windows(2)
-        .map(|w| times.iter().zip(&amp).filter(|(t, _)| **t >= w[0] && **t < w[1]).fold(0.0_f64, |m, (_, a)| m.max(a.abs())))
-        .collect();
-    assert!(peaks.len() >= 2, "fewer than two whole periods: crossings {c:?}");
-    peaks
+/// The amplitude the first mode keeps per period, from the first whole period to the last:
+/// the studies' `mode-amplitude-kept` metric on the log.
+fn kept_per_period(path: &Path) -> f64 {
+    use cosim::study::spec::{Measure, Metric};
+    let metric = Metric {
+        name: "kept".into(),
+        measure: Measure::ModeAmplitudeKept,
+        reference: None,
+        mode: Some("cos(2*pi*x/L)".into()),
+        shift: None,
+        after: None,
+    };
+    let measured = cosim::study::metrics::measure(path, &[metric]).unwrap_or_else(|e| panic!("{}", e.message()));
+    measured.values["kept"]
 }
 
-/// The amplitude the first mode keeps per period, from the first whole period to the last.
-fn kept_per_period(path: &Path) -> f64 {
-    let peaks = mode_peaks(path);
-    (peaks[peaks.len() - 1] / peaks[0]).powf(1.0 / (peaks.len() - 1) as f64)
+/// Whole periods of the first mode in the log (between upward zero crossings).
+fn whole_periods(path: &Path) -> usize {
+    let (times, amp) = mode_series(path);
+    zero_crossings(&times, &amp, true).len().saturating_sub(1)
 }
 
 /// Start `cosim run glass` to `t_end`; returns it and its two node processes, once both run.
@@ -319,11 +323,10 @@ fn explicit_coupling_loses_the_lag_s_share_a_period_and_implicit_keeps_the_ampli
 fn the_mps_layer_keeps_an_inviscid_mode_s_amplitude_under_implicit_coupling() {
     let out = out_file("mps-energy-implicit");
     run_ok(&run_args("membrane-wave", &out, &["membrane.solver=dmf-newmark", "coupling.scheme=implicit", "time.t_end=3.0"]));
-    let peaks = mode_peaks(&out);
-    let kept = kept_per_period(&out);
-    eprintln!("peaks {peaks:?}: kept {kept:.4} a period");
-    assert!(peaks.len() >= 3, "three whole periods: {peaks:?}");
-    assert!((kept - 1.0).abs() < 0.03, "kept {kept} a period: {peaks:?}");
+    let (periods, kept) = (whole_periods(&out), kept_per_period(&out));
+    eprintln!("{periods} whole periods: kept {kept:.4} a period");
+    assert!(periods >= 3, "three whole periods: {periods}");
+    assert!((kept - 1.0).abs() < 0.03, "kept {kept} a period over {periods} periods");
 }
 
 #[test]
