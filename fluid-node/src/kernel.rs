@@ -18,25 +18,44 @@ pub fn beyond(r2: f64, re: f64) -> bool {
     r2 > re * re * (1.0 + 1e-12)
 }
 
-/// How near the cutoff (relative to r_e) a pair counts as outside it.
-const CUTOFF_TIE: f64 = 1e-9;
+/// The outer part of a radius, as a fraction of it, over which the kernels that do not vanish
+/// at their radius are tapered to zero. 4 % leaves every lattice distance of the default radii
+/// (2.1 and 4 spacings) untouched.
+const TAPER_BAND: f64 = 0.04;
 
-/// Whether a pair at distance r is inside the radius re of a kernel that does not vanish
-/// there (the higher-order Laplacian's, the density rate's). A pair at re within rounding is
-/// outside, whatever the last bits of its coordinates: boundary particles stand on the lattice
-/// or a column above the membrane, so a radius of whole spacings (`r_e_laplacian = 4`) puts
-/// pairs exactly on it, and a kernel's jump there would follow the rounding of eta.
+/// 1 within (1 - 4 %) re, 0 from re on, and a C1 smoothstep between. A kernel that jumps at
+/// its radius makes the fluid's loads jump as a pair crosses it: a coupled step repeated with
+/// the boundary moved by a rounding error then gets other loads, and an implicit coupling
+/// iteration cycles instead of converging.
 #[inline]
-pub fn within_cutoff(r: f64, re: f64) -> bool {
-    r > 0.0 && r < re * (1.0 - CUTOFF_TIE)
+pub fn taper(r: f64, re: f64) -> f64 {
+    let s = (re - r) / (TAPER_BAND * re);
+    if s >= 1.0 {
+        1.0
+    } else if s <= 0.0 {
+        0.0
+    } else {
+        s * s * (3.0 - 2.0 * s)
+    }
 }
 
 /// Kernel of Khayyer & Gotoh's (2010) higher-order Laplacian in 2-D: w'' - w'/r = 3 r_e / r^3
-/// for the weight above (before normalisation).
+/// for the weight above (before normalisation), tapered at its radius.
 #[inline]
 pub fn weight_hl(r: f64, re: f64) -> f64 {
-    if within_cutoff(r, re) {
-        3.0 * re / (r * r * r)
+    if r > 0.0 && r < re {
+        3.0 * re / (r * r * r) * taper(r, re)
+    } else {
+        0.0
+    }
+}
+
+/// The slope a pair adds to the density rate: the standard weight's w'(r) = -r_e / r^2,
+/// tapered at its radius.
+#[inline]
+pub fn rate_slope(r: f64, re: f64) -> f64 {
+    if r > 0.0 && r < re {
+        -re / (r * r) * taper(r, re)
     } else {
         0.0
     }
@@ -62,6 +81,10 @@ pub struct Reference {
     /// Higher-order Laplacian coefficient: Lap phi = c sum (phi_j - phi_i) weight_hl, with c
     /// chosen like the standard one, so that the lattice sum is exact for |x|^2 (2d / sum r^2 w_hl).
     pub hl_coefficient: f64,
+    /// The density rate's normalisation sum r w'(r) / sum r rate_slope(r) on the lattice: 1
+    /// unless the taper reaches a lattice distance, and then what keeps Dn/Dt of a linear
+    /// velocity the untapered one.
+    pub rate_coefficient: f64,
 }
 
 impl Reference {
@@ -70,6 +93,7 @@ impl Reference {
         let (re, re_lap) = (re * l0, re_lap * l0);
         let reach = (re.max(re_lap) / l0).ceil() as i64 + 1;
         let (mut n0, mut n0_lap, mut r2w, mut r2hl) = (0.0, 0.0, 0.0, 0.0);
+        let (mut slope, mut slope_tapered) = (0.0, 0.0);
         for i in -reach..=reach {
             for j in -reach..=reach {
                 if i == 0 && j == 0 {
@@ -81,6 +105,10 @@ impl Reference {
                 n0_lap += weight(r, re_lap);
                 r2w += r * r * weight(r, re_lap);
                 r2hl += r * r * weight_hl(r, re_lap);
+                if r < re {
+                    slope -= re / r;
+                    slope_tapered += r * rate_slope(r, re);
+                }
             }
         }
         let lambda = r2w / n0_lap;
@@ -94,6 +122,7 @@ impl Reference {
             lambda,
             lap_coefficient: 2.0 * D / (lambda * n0_lap),
             hl_coefficient: 2.0 * D / r2hl,
+            rate_coefficient: slope / slope_tapered,
         }
     }
 }
@@ -109,5 +138,27 @@ mod tests {
         let n0 = 4.0 * 1.1 + 4.0 * (2.1 / 2f64.sqrt() - 1.0) + 4.0 * 0.05;
         assert!((r.n0 - n0).abs() < 1e-12);
         assert!(r.lambda > 1.0 && r.lambda < 2.1 * 2.1);
+    }
+
+    #[test]
+    fn the_taper_leaves_the_default_radii_s_lattice_alone_and_ends_smoothly() {
+        let k = Reference::new(1.0, 2.1, 4.0);
+        assert_eq!(k.rate_coefficient, 1.0);
+        // sum r^2 3 r_e / r^3 over the lattice points within 4 spacings (r^2 < 16), untapered
+        let r2hl: f64 = (-4i32..=4)
+            .flat_map(|i| (-4i32..=4).map(move |j| i * i + j * j))
+            .filter(|&q| q > 0 && q < 16)
+            .map(|q| 12.0 / (q as f64).sqrt())
+            .sum();
+        assert!((k.hl_coefficient - 4.0 / r2hl).abs() < 1e-15 * k.hl_coefficient);
+        // continuous at both ends of the band, and at r_e within rounding
+        let re = 4.0;
+        assert_eq!(taper(0.96 * re, re), 1.0);
+        assert!(taper(0.96 * re + 1e-9, re) > 1.0 - 1e-12);
+        assert!(weight_hl(re * (1.0 - 1e-9), re) < 1e-12);
+        assert_eq!(weight_hl(re, re), 0.0);
+        // a radius whose band holds a lattice distance (3 within 3.1): the rate is renormalised
+        let k = Reference::new(1.0, 3.1, 4.0);
+        assert!(k.rate_coefficient > 1.0 && k.rate_coefficient < 1.05, "{}", k.rate_coefficient);
     }
 }
