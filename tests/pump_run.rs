@@ -55,15 +55,15 @@ fn the_pump_pumps_regularly_and_without_valves_it_does_not() {
     let particle = 6.25e-4;
     assert!(flux.iter().all(|&f| f > 20.0 * particle), "flux per period {flux:?}");
     // after the start-up (the valves start shut): the mean flux is well above its
-    // period-to-period scatter (sample std; 12.4 over periods 2-10 at the scene's dt = 0.0025;
+    // period-to-period scatter (sample std; 11.4 over periods 2-10 at the scene's dt = 0.0025;
     // the valves as long as the channel is high gave 1.4, docs/pump.md), and it is the
-    // converged flux: within 20 % of 0.0615, the mean of periods 2-10 at dt = 0.00125 (the
-    // scene's step pumps 0.0595; dt = 0.01 pumped 0.0283, docs/studies.md)
+    // converged flux: within 20 % of 0.0654, the mean of periods 2-10 at dt = 0.00125 (the
+    // scene's step pumps 0.0604; dt = 0.01 pumped 0.0291, docs/studies.md)
     let rest = &flux[1..];
     let mean = rest.iter().sum::<f64>() / rest.len() as f64;
     let std = (rest.iter().map(|f| (f - mean).powi(2)).sum::<f64>() / (rest.len() - 1) as f64).sqrt();
     assert!(
-        (mean - 0.0615).abs() < 0.2 * 0.0615,
+        (mean - 0.0654).abs() < 0.2 * 0.0654,
         "mean flux of periods 2..{periods}: {mean}: {flux:?}"
     );
     assert!(
