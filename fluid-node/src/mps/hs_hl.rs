@@ -1,17 +1,17 @@
 //! `mps-hs-hl`: MPS with lower pressure noise, after Khayyer & Gotoh and Tanaka & Masunaga.
 //! Four stages differ from [`super::Standard`]:
 //!
-//! - source (HS, Khayyer & Gotoh 2009): the exact time derivative of the number density at
-//!   the predicted state, Dn/Dt = sum_j w'(r_ij) (x_ij . v_ij) / r_ij, w' = -r_e / r^2 (its
+//! - source (HS, Khayyer & Gotoh 2009): the time derivative of the number density at the
+//!   predicted state, Dn/Dt = sum_j w'(r_ij) (x_ij . v_ij) / r_ij, w' = -r_e / r^2 (its
 //!   last 4 % tapered to zero, [`crate::kernel::taper`], so that a pair crossing r_e does not
-//!   make the source jump), so
-//!   b_i = rho/(n0 h) Dn_i/Dt, mixed with the density deviation at x^n as in Tanaka &
+//!   make the source jump; `Reference::rate_coefficient` renormalises it if the band holds a
+//!   lattice distance), so b_i = rho/(n0 h) Dn_i/Dt, mixed with the density deviation at x^n as in Tanaka &
 //!   Masunaga (2010): + gamma rho/h^2 (n_i - n0)/n0, gamma = `fluid.density_weight`, which
 //!   keeps the volume from drifting;
 //! - Laplacian (HL, Khayyer & Gotoh 2010): kernel w'' - w'/r = 3 r_e / r^3 (2-D, tapered
-//!   likewise), normalised
-//!   like the standard Laplacian (the lattice sum is exact for |x|^2) rather than by 1/n0
-//!   (which overshoots by 2.1 on the lattice for r_e = 2.1, by 3/2 in the continuum limit);
+//!   likewise), normalised like the standard Laplacian (the lattice sum is exact for |x|^2)
+//!   rather than by 1/n0 (which overshoots by 2.1 on the lattice for r_e = 2.1, by 3/2 in the
+//!   continuum limit);
 //! - walls: a velocity-divergence source has no compression to lean on at a wall, so the
 //!   wall carries the Neumann condition dp/dn = rho g . n: dummy particles enter the pressure
 //!   Laplacian with the hydrostatic ghost pressure p_i + rho g . (x_d - x_i) (a
