@@ -5,8 +5,8 @@
 //!   predicted state, Dn/Dt = sum_j w'(r_ij) (x_ij . v_ij) / r_ij, w' = -r_e / r^2 (its
 //!   last 4 % tapered to zero, [`crate::kernel::taper`], so that a pair crossing r_e does not
 //!   make the source jump; `Reference::rate_coefficient` renormalises it if the band holds a
-//!   lattice distance), so b_i = rho/(n0 h) Dn_i/Dt, mixed with the density deviation at x^n as in Tanaka &
-//!   Masunaga (2010): + gamma rho/h^2 (n_i - n0)/n0, gamma = `fluid.density_weight`, which
+//!   lattice distance), so b_i = rho/(n0 h) Dn_i/Dt, mixed with the density deviation at
+//!   x^n as in Tanaka & Masunaga (2010): + gamma rho/h^2 (n_i - n0)/n0, gamma = `fluid.density_weight`, which
 //!   keeps the volume from drifting;
 //! - Laplacian (HL, Khayyer & Gotoh 2010): kernel w'' - w'/r = 3 r_e / r^3 (2-D, tapered
 //!   likewise), normalised like the standard Laplacian (the lattice sum is exact for |x|^2)

@@ -112,20 +112,20 @@ impl Acceleration for IqnIls {
 fn solve(cols: &[&(Vec<f64>, Vec<f64>)], r: &[f64], filter: f64) -> Option<(Vec<f64>, Vec<usize>)> {
     let m = r.len();
     let mut kept: Vec<usize> = (0..cols.len().min(m)).collect();
+    let norms: Vec<f64> = cols.iter().map(|c| c.0.iter().map(|a| a * a).sum::<f64>().sqrt()).collect();
     loop {
         if kept.is_empty() {
             return None;
         }
         let v = DMatrix::from_fn(m, kept.len(), |i, j| cols[kept[j]].0[i]);
-        let qr = v.clone().qr();
+        let qr = v.qr();
         let rr = qr.r();
         let diag: Vec<f64> = (0..kept.len()).map(|j| rr[(j, j)].abs()).collect();
-        let norm = |j: usize| cols[kept[j]].0.iter().map(|a| a * a).sum::<f64>().sqrt();
         // Drop the columns that are (nearly) dependent on the newer ones, then retry. A
         // column's diagonal depends on the newer columns only, and dropping a column can
         // only raise the older ones', so dropping them all at once keeps the set that
         // dropping the oldest one at a time would: one QR more, not one per column.
-        let dependent: Vec<bool> = (0..kept.len()).map(|j| diag[j].is_nan() || diag[j] <= filter * norm(j)).collect();
+        let dependent: Vec<bool> = (0..kept.len()).map(|j| diag[j].is_nan() || diag[j] <= filter * norms[kept[j]]).collect();
         if dependent.iter().any(|&d| d) {
             kept = kept.iter().zip(&dependent).filter(|(_, &d)| !d).map(|(&c, _)| c).collect();
             continue;
